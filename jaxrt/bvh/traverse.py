@@ -1,0 +1,362 @@
+"""Stackless BVH traversal over ray batches, under jit.
+
+Why the shape of this loop: a masked loop over the whole batch runs as long as its
+slowest ray (about ten times the mean number of steps), and every lane waits.  Here a
+fixed number of *slots* (a few thousand rays in flight) walk the threaded BVH
+(:mod:`jaxrt.bvh.layout`) one node or one triangle per step; every few steps the
+slots whose ray finished write their result and take the next ray from the batch, so
+the vector width stays full until the batch runs dry.  All shapes are static.
+
+Per step each slot does one of two things, chosen by its own state:
+
+- *node*: test the box of the current row; on a hit of an internal node descend to
+  the next row, on a hit of a leaf queue the leaf's triangles, otherwise jump to the
+  miss link;
+- *triangle*: test the next queued triangle of the leaf it entered.
+
+Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
+occlusion stops a ray at its first hit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
+from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
+from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, shear_ray
+
+DEFAULT_SLOTS = 4096
+DEFAULT_STEPS_PER_REFILL = 4
+
+# Slab tests in float32 can reject a box a ray grazes; widening the far distance by
+# a factor 1 + 2 * gamma(3) makes the test conservative (Ize 2013, "Robust BVH Ray Traversal").
+# (The slack is added as |t| * 2 gamma(3) so it also widens negative distances.)
+_FAR_SLACK = 2.0 * (3 * 2.0**-24) / (1 - 3 * 2.0**-24)
+# A triangle's t carries more roundings than a slab distance (shear, edge functions,
+# division), about ten ulps; the near end gets 16 ulps so that a triangle lying on
+# the box face it is entered through is never culled by the current t_max.
+_NEAR_SLACK = 2.0**-20
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class BVH:
+    """Device arrays of a BVH, ready for traversal (a pytree; pass it as an argument).
+
+    - ``nodes`` (8 M, 8) float32: threaded rows of the eight octant orderings.
+    - ``triangles`` (N, 9) float32: vertices in leaf order.
+    - ``prim_ids`` (N,) int32: the input index of each leaf-order triangle.
+    - ``n_nodes`` (): M, as an int32 array so it is data, not structure.
+    """
+
+    nodes: jax.Array
+    triangles: jax.Array
+    prim_ids: jax.Array
+    n_nodes: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Hit:
+    """Closest hits of a ray batch, each (n,): ``t`` (inf where nothing is hit),
+    ``prim`` (input triangle index, -1 on a miss), ``b1, b2`` (barycentric weights of
+    the triangle's second and third vertex)."""
+
+    t: jax.Array
+    prim: jax.Array
+    b1: jax.Array
+    b2: jax.Array
+
+    @property
+    def valid(self) -> jax.Array:
+        return self.prim >= 0
+
+
+def bvh_from_triangles(
+    triangles: np.ndarray, *, leaf_size: int = DEFAULT_LEAF_SIZE, bins: int = DEFAULT_BINS
+) -> BVH:
+    """Build on the host and upload. `triangles`: (N, 3, 3) world-space vertices."""
+    build = build_bvh(triangles, leaf_size=leaf_size, bins=bins)
+    return BVH(
+        nodes=jnp.asarray(threaded_nodes(build)),
+        triangles=jnp.asarray(leaf_triangles(triangles, build)),
+        prim_ids=jnp.asarray(build.prim_order.astype(np.int32)),
+        n_nodes=jnp.asarray(build.n_nodes, dtype=jnp.int32),
+    )
+
+
+def _safe_inverse(d: jax.Array) -> jax.Array:
+    # Zero components (either sign) get +inf, so that t0 <= t1 holds on that axis;
+    # the slab test turns the 0 * inf = NaN of a ray lying in a slab plane into an
+    # unconstrained interval (see `_slab`).
+    return jnp.where(d == 0, jnp.inf, 1.0 / jnp.where(d == 0, 1.0, d))
+
+
+def _slab(lo, hi, origin, inv_dir, t_min, t_max):
+    """Ray/box overlap, closed: a ray grazing a face or lying in a face plane hits."""
+    t0 = (lo - origin) * inv_dir
+    t1 = (hi - origin) * inv_dir
+    # NaN only where a zero direction component starts exactly on the plane: the ray
+    # stays in the plane forever, so that plane does not constrain t.
+    t0 = jnp.where(jnp.isnan(t0), -jnp.inf, t0)
+    t1 = jnp.where(jnp.isnan(t1), jnp.inf, t1)
+    t_near = jnp.max(jnp.minimum(t0, t1), axis=-1)
+    t_far = jnp.min(jnp.maximum(t0, t1), axis=-1)
+    # Widen both ends: the far end so grazing rays keep the box, the near end so a
+    # triangle whose own t rounds just below the current t_max is not culled.
+    t_far = t_far + jnp.abs(t_far) * _FAR_SLACK
+    t_near = t_near - jnp.abs(t_near) * _NEAR_SLACK
+    return (t_near <= t_far) & (t_far >= t_min) & (t_near <= t_max)
+
+
+def _root_row(direction: jax.Array, n_nodes: jax.Array) -> jax.Array:
+    octant = (
+        (direction[:, 0] < 0).astype(jnp.int32)
+        + 2 * (direction[:, 1] < 0).astype(jnp.int32)
+        + 4 * (direction[:, 2] < 0).astype(jnp.int32)
+    )
+    return octant * n_nodes
+
+
+@functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill"))
+def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill):
+    n_rays = origins.shape[0]
+    k = min(slots, n_rays)
+    n_tris = bvh.triangles.shape[0]
+    n_rows = bvh.nodes.shape[0]
+    f32, i32 = jnp.float32, jnp.int32
+
+    directions = directions.astype(f32)
+    inv_dir_all = _safe_inverse(directions)
+    sheared_all = shear_ray(directions)
+    # A zero direction hits nothing: give it an empty interval.
+    degenerate = jnp.all(directions == 0, axis=-1)
+    t_max = jnp.where(degenerate, -jnp.inf, t_max.astype(f32))
+    root_all = _root_row(directions, bvh.n_nodes)
+
+    def load(ray):
+        """Per-slot ray data for ray indices `ray` (k,); out-of-range -> inactive."""
+        live = ray < n_rays
+        r = jnp.minimum(ray, n_rays - 1)
+        return dict(
+            ray=jnp.where(live, ray, n_rays),
+            node=jnp.where(live, root_all[r], -1),
+            tri=jnp.zeros(k, i32),
+            tri_end=jnp.zeros(k, i32),
+            t=jnp.where(live, t_max[r], -jnp.inf),
+            prim=jnp.full(k, -1, i32),
+            b1=jnp.zeros(k, f32),
+            b2=jnp.zeros(k, f32),
+            o=origins[r].astype(f32),
+            inv_d=inv_dir_all[r],
+            kx=sheared_all.kx[r],
+            ky=sheared_all.ky[r],
+            kz=sheared_all.kz[r],
+            shear=sheared_all.shear[r],
+            t_min=t_min[r].astype(f32),
+        )
+
+    def step(s):
+        in_leaf = s["tri"] < s["tri_end"]
+        # Triangle work (masked off for slots in node mode).
+        tri = bvh.triangles[jnp.minimum(s["tri"], n_tris - 1)]
+        ray = ShearedRay(kx=s["kx"], ky=s["ky"], kz=s["kz"], shear=s["shear"])
+        hit, t_hit, b1, b2 = intersect_triangles(tri, s["o"], ray, s["t_min"], s["t"])
+        hit = in_leaf & hit
+        t = jnp.where(hit, t_hit, s["t"])
+        prim = jnp.where(hit, s["tri"], s["prim"])
+        nb1 = jnp.where(hit, b1, s["b1"])
+        nb2 = jnp.where(hit, b2, s["b2"])
+        tri_i = jnp.where(in_leaf, s["tri"] + 1, s["tri"])
+        tri_end = s["tri_end"]
+
+        # Node work (masked off for slots in triangle mode).
+        node = s["node"]
+        do_node = (~in_leaf) & (node >= 0)
+        row = bvh.nodes[jnp.clip(node, 0, n_rows - 1)]
+        lo, hi = row[:, 0:3], row[:, 3:6]
+        words = lax.bitcast_convert_type(row[:, 6:8], i32)
+        miss, leaf = words[:, 0], words[:, 1]
+        box_hit = _slab(lo, hi, s["o"], s["inv_d"], s["t_min"], t)
+        is_leaf = leaf != 0
+        enter = do_node & box_hit & is_leaf
+        start = leaf >> LEAF_COUNT_BITS
+        count = leaf & ((1 << LEAF_COUNT_BITS) - 1)
+        tri_i = jnp.where(enter, start, tri_i)
+        tri_end = jnp.where(enter, start + count, tri_end)
+        node = jnp.where(do_node, jnp.where(box_hit & ~is_leaf, node + 1, miss), node)
+
+        if any_hit:
+            # The first hit answers an occlusion query: stop walking.
+            node = jnp.where(hit, -1, node)
+            tri_end = jnp.where(hit, tri_i, tri_end)
+        return dict(s, node=node, tri=tri_i, tri_end=tri_end, t=t, prim=prim, b1=nb1, b2=nb2)
+
+    def active(s):
+        return (s["node"] >= 0) | (s["tri"] < s["tri_end"])
+
+    out0 = (
+        jnp.full(n_rays, jnp.inf, f32),
+        jnp.full(n_rays, -1, i32),
+        jnp.zeros(n_rays, f32),
+        jnp.zeros(n_rays, f32),
+    )
+
+    def cond(carry):
+        s, _, next_ray = carry
+        return jnp.any(active(s)) | (next_ray < n_rays)
+
+    def body(carry):
+        s, out, next_ray = carry
+        for _ in range(steps_per_refill):
+            s = step(s)
+        done = (~active(s)) & (s["ray"] < n_rays)
+        idx = jnp.where(done, s["ray"], n_rays)  # n_rays is out of range: dropped
+        t_o, p_o, b1_o, b2_o = out
+        found = s["prim"] >= 0
+        out = (
+            t_o.at[idx].set(jnp.where(found, s["t"], jnp.inf), mode="drop"),
+            p_o.at[idx].set(s["prim"], mode="drop"),
+            b1_o.at[idx].set(s["b1"], mode="drop"),
+            b2_o.at[idx].set(s["b2"], mode="drop"),
+        )
+        # Refill finished slots, in slot order, from the head of the batch.
+        free = ~active(s)
+        rank = jnp.cumsum(free.astype(i32)) - 1
+        fresh = load(jnp.where(free, next_ray + rank, n_rays))
+        s = {name: jnp.where(free.reshape((-1,) + (1,) * (v.ndim - 1)), fresh[name], v) for name, v in s.items()}
+        next_ray = next_ray + jnp.sum(free.astype(i32))
+        return s, out, next_ray
+
+    s0 = load(jnp.arange(k, dtype=i32))
+    _, (t, prim, b1, b2), _ = lax.while_loop(cond, body, (s0, out0, jnp.asarray(k, i32)))
+    prim = jnp.where(prim >= 0, bvh.prim_ids[jnp.maximum(prim, 0)], -1)
+    return t, prim, b1, b2
+
+
+def closest_hit(
+    bvh: BVH,
+    origins: jax.Array,
+    directions: jax.Array,
+    t_min: jax.Array | float = 0.0,
+    t_max: jax.Array | float = jnp.inf,
+    *,
+    slots: int = DEFAULT_SLOTS,
+    steps_per_refill: int = DEFAULT_STEPS_PER_REFILL,
+) -> Hit:
+    """Nearest intersection of each ray with the BVH's triangles.
+
+    **Arguments:**
+
+    - `origins`, `directions`: (n, 3); directions need not be unit length (`t` is in
+      units of the direction's length); a zero direction hits nothing.
+    - `t_min`, `t_max`: scalars or (n,): hits with ``t_min <= t < t_max`` count.
+    - `slots`: rays in flight; `steps_per_refill`: traversal steps between refills.
+
+    **Returns:** a :class:`Hit`.  Ties at exactly equal t (a ray through a shared
+    edge or vertex) go to whichever triangle the walk meets first.
+    """
+    n = origins.shape[0]
+    t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
+    t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
+    t, prim, b1, b2 = _traverse(
+        bvh, origins, directions, t_min, t_max, any_hit=False, slots=slots, steps_per_refill=steps_per_refill
+    )
+    return Hit(t=t, prim=prim, b1=b1, b2=b2)
+
+
+def occluded(
+    bvh: BVH,
+    origins: jax.Array,
+    directions: jax.Array,
+    t_min: jax.Array | float = 0.0,
+    t_max: jax.Array | float = jnp.inf,
+    *,
+    slots: int = DEFAULT_SLOTS,
+    steps_per_refill: int = DEFAULT_STEPS_PER_REFILL,
+) -> jax.Array:
+    """Whether anything is hit with ``t_min <= t < t_max``; (n,) bool.  Stops each ray
+    at its first hit, in any order (shadow rays)."""
+    n = origins.shape[0]
+    t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
+    t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
+    _, prim, _, _ = _traverse(
+        bvh, origins, directions, t_min, t_max, any_hit=True, slots=slots, steps_per_refill=steps_per_refill
+    )
+    return prim >= 0
+
+
+def brute_force_closest_hit(
+    triangles, origins, directions, t_min=0.0, t_max=jnp.inf, *, ray_block: int = 2048, tri_block: int = 256
+) -> Hit:
+    """Reference: test every ray against every triangle (for tests; O(n N) work).
+
+    Uses the same watertight test as the traversal, so any disagreement is the BVH's
+    fault.  `triangles` (N, 9) or (N, 3, 3) in input order.  Ties at equal t go to the
+    lowest triangle index.
+    """
+    tris = np.asarray(triangles, np.float32).reshape(-1, 9)
+    n_tri = tris.shape[0]
+    pad = (-n_tri) % tri_block
+    # Padding triangles are degenerate (all vertices equal): det == 0, never hit.
+    tris = np.concatenate([tris, np.zeros((pad, 9), np.float32)]).reshape(-1, tri_block, 9)
+    origins = np.asarray(origins, np.float32)
+    directions = np.asarray(directions, np.float32)
+    n = origins.shape[0]
+    t_min = np.broadcast_to(np.asarray(t_min, np.float32), (n,))
+    t_max = np.broadcast_to(np.asarray(t_max, np.float32), (n,))
+    outs = [
+        _brute_force_block(
+            jnp.asarray(tris),
+            *(jnp.asarray(_pad_rows(a[s : s + ray_block], ray_block)) for a in (origins, directions, t_min, t_max)),
+        )
+        for s in range(0, n, ray_block)
+    ]
+    t, prim, b1, b2 = (np.concatenate([o[i] for o in outs])[:n] for i in range(4))
+    return Hit(t=jnp.asarray(t), prim=jnp.asarray(prim), b1=jnp.asarray(b1), b2=jnp.asarray(b2))
+
+
+def _pad_rows(a: np.ndarray, rows: int) -> np.ndarray:
+    return np.concatenate([a, np.repeat(a[-1:], rows - a.shape[0], axis=0)]) if a.shape[0] < rows else a
+
+
+@jax.jit
+def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
+    n = origins.shape[0]
+    tb = tri_blocks.shape[1]
+    t_max = jnp.where(jnp.all(directions == 0, axis=-1), -jnp.inf, t_max)
+    ray = shear_ray(directions)
+    # Broadcast every ray of the block against every triangle of a chunk: (n * tb).
+    rep = lambda a: jnp.repeat(a, tb, axis=0)
+    ray_r = ShearedRay(kx=rep(ray.kx), ky=rep(ray.ky), kz=rep(ray.kz), shear=rep(ray.shear))
+    o_r, tmin_r, tmax_r = rep(origins), rep(t_min), rep(t_max)
+
+    def body(carry, xs):
+        t, prim, b1, b2 = carry
+        chunk, base = xs
+        tri = jnp.tile(chunk, (n, 1))
+        hit, th, h1, h2 = intersect_triangles(tri, o_r, ray_r, tmin_r, tmax_r)
+        th = jnp.where(hit, th, jnp.inf).reshape(n, tb)
+        j = jnp.argmin(th, axis=1)  # first index among equal minima
+        tj = jnp.take_along_axis(th, j[:, None], axis=1)[:, 0]
+        h1 = jnp.take_along_axis(h1.reshape(n, tb), j[:, None], axis=1)[:, 0]
+        h2 = jnp.take_along_axis(h2.reshape(n, tb), j[:, None], axis=1)[:, 0]
+        better = tj < t  # strict: an earlier chunk keeps ties
+        return (
+            jnp.where(better, tj, t),
+            jnp.where(better, base + j.astype(jnp.int32), prim),
+            jnp.where(better, h1, b1),
+            jnp.where(better, h2, b2),
+        ), None
+
+    init = (jnp.full(n, jnp.inf), jnp.full(n, -1, jnp.int32), jnp.zeros(n), jnp.zeros(n))
+    bases = jnp.arange(tri_blocks.shape[0], dtype=jnp.int32) * tb
+    (t, prim, b1, b2), _ = lax.scan(body, init, (tri_blocks, bases))
+    return t, prim, b1, b2

@@ -1,0 +1,126 @@
+"""Host-side scene description: what a scene file says, validated, in numpy.
+
+The loader (:mod:`jaxrt.scene.load`) turns a YAML file into a :class:`SceneDescription`;
+:mod:`jaxrt.scene.compile` turns that into the device pytree plus its static structure
+spec.  Everything here is plain numpy / Python so it can be inspected and tested without
+JAX.  All geometry is already in world space (shape transforms applied on the host).
+
+Units: lengths in scene units, angles in degrees in the file and in these records,
+radiance in W/(sr m^2) per RGB channel, intensity in W/sr, irradiance in W/m^2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+MATERIAL_KINDS = ("diffuse", "conductor", "dielectric", "plastic")
+EMITTER_KINDS = ("area", "point", "directional", "constant")
+INTEGRATOR_KINDS = ("ao", "normals")
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraDesc:
+    """A camera. Camera space: +z looks forward, +y is up, +x is image *left*
+    (Mitsuba's convention, so that a right-handed frame looks the natural way)."""
+
+    kind: str  # "pinhole" | "thinlens"
+    world_from_camera: np.ndarray  # (4, 4) float64, rigid (no scale)
+    fov: float  # full field of view in degrees along `fov_axis`
+    fov_axis: str  # "x" | "y"
+    near_clip: float = 1e-4  # primary rays start this far along their direction
+    aperture_radius: float = 0.0  # thin lens only, scene units
+    focus_distance: float = 1.0  # thin lens only, distance of the in-focus plane along +z
+    aperture: str = "disc"  # "disc" | "ngon"
+    blades: int = 6  # n-gon only
+    aperture_rotation: float = 0.0  # n-gon only, degrees
+
+
+@dataclasses.dataclass(frozen=True)
+class FilmDesc:
+    width: int
+    height: int
+    spp: int
+    filter: str = "box"  # box pixel filter (the only one so far)
+
+
+@dataclasses.dataclass(frozen=True)
+class TextureDesc:
+    """A bitmap texture, decoded to linear float32 (H, W, 3), addressed by mesh UVs
+    with (0, 0) at the bottom-left of the image and repeat wrapping."""
+
+    file: str
+    pixels: np.ndarray  # (H, W, 3) float32, linear
+    filter: str = "bilinear"
+
+
+@dataclasses.dataclass(frozen=True)
+class MaterialDesc:
+    """A named material.
+
+    `params` by kind (RGB values are length-3 float arrays; a texture replaces an RGB):
+
+    - diffuse: ``reflectance`` (RGB or TextureDesc)
+    - conductor: ``eta`` (RGB), ``k`` (RGB), ``roughness`` (float, GGX alpha; 0 = smooth),
+      ``specular_reflectance`` (RGB, multiplier, default 1)
+    - dielectric: ``int_ior``, ``ext_ior`` (floats), ``roughness`` (float)
+    - plastic: ``reflectance`` (RGB or TextureDesc, diffuse base), ``int_ior``,
+      ``ext_ior``, ``roughness``
+    """
+
+    name: str
+    kind: str
+    params: dict[str, Any]
+    two_sided: bool = False
+    key: str = ""  # key path in the scene file, for later error messages
+
+
+@dataclasses.dataclass(frozen=True)
+class EmitterDesc:
+    """An emitter. `params` by kind:
+
+    - area: ``radiance`` (RGB), attached to a mesh; emits on the side its normal faces
+      (both sides when ``two_sided``)
+    - point: ``position`` (3,), ``intensity`` (RGB, W/sr)
+    - directional: ``direction`` (3,, unit, the way the light travels), ``irradiance`` (RGB)
+    - constant: ``radiance`` (RGB), an environment seen by every escaping ray
+    """
+
+    kind: str
+    params: dict[str, Any]
+    two_sided: bool = False
+    key: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshDesc:
+    """One triangle mesh in world space."""
+
+    name: str
+    vertices: np.ndarray  # (V, 3) float64, world space
+    faces: np.ndarray  # (F, 3) int64, counter-clockwise seen from the front
+    normals: np.ndarray | None  # (V, 3) float64 world-space unit vertex normals, or None
+    uvs: np.ndarray | None  # (V, 2) float64, or None
+    material: str  # name of a MaterialDesc
+    emitter: EmitterDesc | None  # an area emitter, or None
+    source: str = ""  # file it came from ("" for built-ins)
+    key: str = ""  # key path in the scene file, e.g. "shapes[3]"
+
+
+@dataclasses.dataclass(frozen=True)
+class IntegratorDesc:
+    kind: str  # one of INTEGRATOR_KINDS for now; "path" arrives with the path tracer
+    params: dict[str, Any]
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneDescription:
+    file: str  # the scene file (absolute path), "" for scenes built in code
+    camera: CameraDesc
+    film: FilmDesc
+    materials: dict[str, MaterialDesc]  # insertion-ordered
+    meshes: tuple[MeshDesc, ...]
+    emitters: tuple[EmitterDesc, ...]  # non-area emitters (area ones live on meshes)
+    integrator: IntegratorDesc

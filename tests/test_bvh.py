@@ -1,0 +1,279 @@
+"""BVH build, threaded layout and traversal, checked against brute force.
+
+Every mesh gets 10^5 rays of six kinds: aimed at random surface points, random lines,
+axis-aligned and zero-component directions, exactly through vertices, exactly through
+edges, and starting on the surface.  Brute force uses the same watertight triangle
+test, so any disagreement is the BVH's; the only mismatch allowed is a tie (two
+triangles hit at exactly the same t, e.g. through a shared edge).
+"""
+
+from __future__ import annotations
+
+import pathlib
+import zlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import trimesh
+
+from jaxrt.bvh.build import build_bvh
+from jaxrt.bvh.layout import N_OCTANTS, preorder, threaded_nodes
+from jaxrt.bvh.traverse import brute_force_closest_hit, bvh_from_triangles, closest_hit, occluded
+
+DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "meshes"
+SHARED_BUNNY = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes" / "stanford-bunny.obj"
+N_RAYS = 100_000
+# Brute force over the 69k-triangle bunny costs 7e9 ray/triangle tests for 10^5 rays
+# (about 3 minutes on 2 cores), so the suite uses 2.5e4 there; experiments/bvh_validate.py
+# runs the full 10^5 (see experiments/README.md for its result).
+RAYS_PER_MESH = {"bunny": 25_000}
+
+
+def _bunny_path() -> pathlib.Path:
+    # The bunny is bundled with the scenes; fall back to the shared data folder. A
+    # missing file fails the test (no skip).
+    p = DATA / "stanford-bunny.obj"
+    return p if p.exists() else SHARED_BUNNY
+
+
+def _box_grid(n: int = 8) -> np.ndarray:
+    """A closed cube [-1,1]^3 whose faces are n x n grids: many coplanar triangles
+    and exactly representable axis-aligned edges."""
+    g = np.linspace(-1.0, 1.0, n + 1)
+    tris = []
+    for axis in range(3):
+        for side in (-1.0, 1.0):
+            for i in range(n):
+                for j in range(n):
+                    quad = []
+                    for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                        p = np.zeros(3)
+                        p[axis] = side
+                        p[(axis + 1) % 3] = g[i + di]
+                        p[(axis + 2) % 3] = g[j + dj]
+                        quad.append(p)
+                    a, b, c, d = quad
+                    if side < 0:
+                        b, d = d, b
+                    tris += [(a, b, c), (a, c, d)]
+    return np.asarray(tris, dtype=np.float32)
+
+
+def _meshes() -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(7)
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    soup_centres = rng.uniform(-1, 1, size=(2000, 1, 3))
+    soup = soup_centres + rng.normal(scale=0.15, size=(2000, 3, 3))
+    bunny = trimesh.load(_bunny_path(), force="mesh", process=False)
+    return {
+        "sphere": sphere.vertices[sphere.faces].astype(np.float32),
+        "soup": soup.astype(np.float32),
+        "box": _box_grid(),
+        "bunny": bunny.vertices[bunny.faces].astype(np.float32),
+    }
+
+
+MESHES = _meshes()
+
+
+def _rays(tris: np.ndarray, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, slice]]:
+    rng = np.random.default_rng(seed)
+    lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
+    centre, size = 0.5 * (lo + hi), (hi - lo).max()
+    kinds = ["aimed", "random", "axis", "vertex", "edge", "surface"]
+    counts = [n // 5 * 2, n // 10 * 2, n // 10, n // 10, n // 10]
+    counts.append(n - sum(counts))
+    origins, dirs, slices, start = [], [], {}, 0
+
+    def outside(m):
+        return centre + rng.normal(size=(m, 3)) * size
+
+    def surface_points(m):
+        t = tris[rng.integers(0, len(tris), m)]
+        r1, r2 = rng.random((2, m, 1))
+        s = np.sqrt(r1)
+        return (1 - s) * t[:, 0] + s * (1 - r2) * t[:, 1] + s * r2 * t[:, 2]
+
+    for kind, m in zip(kinds, counts):
+        if kind == "aimed":
+            o = outside(m)
+            d = surface_points(m) - o
+        elif kind == "random":
+            o = outside(m)
+            d = rng.normal(size=(m, 3))
+        elif kind == "axis":
+            o = outside(m) * 0.3
+            d = np.zeros((m, 3))
+            # One, two or three zero components, either sign.
+            mask = rng.random((m, 3)) < 0.5
+            mask[np.arange(m), rng.integers(0, 3, m)] = True
+            d[mask] = rng.choice([-1.0, 1.0], size=mask.sum()) * rng.uniform(0.5, 2, mask.sum())
+            keep_one = rng.random(m) < 0.5
+            single = np.zeros((m, 3))
+            single[np.arange(m), rng.integers(0, 3, m)] = rng.choice([-1.0, 1.0], size=m)
+            d = np.where(keep_one[:, None], single, d)
+            # Axis rays through the centre plane of the box hit its grid edges exactly.
+            o = np.where(rng.random((m, 1)) < 0.3, np.round(o * 4) / 4, o)
+        elif kind in ("vertex", "edge"):
+            t = tris[rng.integers(0, len(tris), m)]
+            e = rng.integers(0, 3, m)
+            a, b = t[np.arange(m), e], t[np.arange(m), (e + 1) % 3]
+            # Edge midpoints are exact for the box's axis-aligned edges.
+            p = a if kind == "vertex" else 0.5 * (a + b)
+            # Come in along the outward radial line, so that for the closed convex
+            # meshes the line enters the interior (a line that only touches a convex
+            # corner may legitimately miss once its direction is rounded).
+            o = p + (p - centre) * rng.uniform(0.5, 3.0, (m, 1))
+            d = p - o
+        else:
+            o = surface_points(m)
+            d = rng.normal(size=(m, 3))
+        origins.append(o)
+        dirs.append(d)
+        slices[kind] = slice(start, start + m)
+        start += m
+    return np.concatenate(origins).astype(np.float32), np.concatenate(dirs).astype(np.float32), slices
+
+
+@pytest.fixture(scope="module", params=list(MESHES))
+def case(request):
+    tris = MESHES[request.param]
+    origins, dirs, slices = _rays(tris, RAYS_PER_MESH.get(request.param, N_RAYS), seed=zlib.crc32(request.param.encode()))
+    bvh = bvh_from_triangles(tris, leaf_size=4)
+    hit = closest_hit(bvh, jnp.asarray(origins), jnp.asarray(dirs))
+    ref = brute_force_closest_hit(tris, origins, dirs)
+    return request.param, tris, origins, dirs, slices, bvh, hit, ref
+
+
+def test_closest_hit_matches_brute_force_except_ties(case):
+    name, tris, origins, dirs, slices, bvh, hit, ref = case
+    t, prim = np.asarray(hit.t), np.asarray(hit.prim)
+    rt, rprim = np.asarray(ref.t), np.asarray(ref.prim)
+    assert (prim >= 0).mean() > 0.25, "the ray set should hit often"
+    np.testing.assert_array_equal(prim >= 0, rprim >= 0, err_msg=f"{name}: hit/miss disagree")
+    # Same t everywhere, bitwise: the same test on the same triangle, or a tie.
+    np.testing.assert_array_equal(t, rt, err_msg=f"{name}: t disagrees")
+    same = prim == rprim
+    np.testing.assert_array_equal(np.asarray(hit.b1)[same], np.asarray(ref.b1)[same])
+    np.testing.assert_array_equal(np.asarray(hit.b2)[same], np.asarray(ref.b2)[same])
+    # Ties are rare outside the rays aimed exactly at vertices and edges.
+    for kind in ("aimed", "random", "surface"):
+        s = slices[kind]
+        assert (prim[s] != rprim[s]).mean() < 0.01, f"{name}: too many ties for {kind} rays"
+
+
+def test_ties_are_real_ties(case):
+    """Where BVH and brute force pick different triangles, the BVH's triangle is hit
+    at exactly the reference t too."""
+    name, tris, origins, dirs, slices, bvh, hit, ref = case
+    prim, rprim = np.asarray(hit.prim), np.asarray(ref.prim)
+    differ = np.nonzero(prim != rprim)[0][:2000]
+    if differ.size == 0:
+        return
+    # Each differing ray against only the triangle the BVH chose (padded to one row
+    # per ray by pairing ray i with triangle i of a per-ray list).
+    own = np.asarray(_pairwise_t(tris[prim[differ]], origins[differ], dirs[differ]))
+    np.testing.assert_array_equal(own, np.asarray(ref.t)[differ], err_msg=name)
+
+
+def _pairwise_t(tris, origins, dirs):
+    # Jitted like the traversal, so XLA's float contraction is the same as there.
+    return _pairwise_t_jit(jnp.asarray(tris), jnp.asarray(origins), jnp.asarray(dirs))
+
+
+@jax.jit
+def _pairwise_t_jit(tris, origins, dirs):
+    from jaxrt.bvh.triangle import intersect_triangles, shear_ray
+
+    d = dirs
+    hit, t, _, _ = intersect_triangles(
+        jnp.asarray(tris.reshape(-1, 9)), jnp.asarray(origins), shear_ray(d), jnp.zeros(len(d)), jnp.full(len(d), jnp.inf)
+    )
+    return jnp.where(hit, t, jnp.inf)
+
+
+def test_rays_through_vertices_and_edges_of_closed_meshes_never_leak(case):
+    """Watertightness: aimed from outside at a vertex or an edge point of a closed
+    mesh, a ray must hit something."""
+    name, tris, origins, dirs, slices, bvh, hit, ref = case
+    if name not in ("sphere", "box"):
+        return
+    prim = np.asarray(hit.prim)
+    for kind in ("vertex", "edge"):
+        s = slices[kind]
+        assert (prim[s] >= 0).all(), f"{name}: {(prim[s] < 0).sum()} {kind} rays leaked through"
+
+
+def test_occlusion_matches_brute_force(case):
+    name, tris, origins, dirs, slices, bvh, hit, ref = case
+    rt = np.asarray(ref.t)
+    assert np.array_equal(np.asarray(occluded(bvh, jnp.asarray(origins), jnp.asarray(dirs))), np.isfinite(rt))
+    # With t_max just below / above the closest hit the answer flips accordingly.
+    n = 4096
+    o, d, t_hit = origins[:n], dirs[:n], rt[:n]
+    finite = np.isfinite(t_hit) & (t_hit > 1e-3)
+    below = np.where(finite, np.nextafter(t_hit, -np.inf), 1.0).astype(np.float32)
+    occ = np.asarray(occluded(bvh, jnp.asarray(o), jnp.asarray(d), 0.0, jnp.asarray(below)))
+    ref_below = np.asarray(brute_force_closest_hit(tris, o, d, 0.0, below).prim) >= 0
+    np.testing.assert_array_equal(occ, ref_below)
+    above = np.where(finite, np.nextafter(t_hit, np.inf), 1.0).astype(np.float32)
+    occ = np.asarray(occluded(bvh, jnp.asarray(o), jnp.asarray(d), 0.0, jnp.asarray(above)))
+    assert occ[finite].all()
+
+
+def test_build_is_a_valid_tree():
+    tris = MESHES["bunny"]
+    for leaf_size in (1, 2, 4, 8):
+        b = build_bvh(tris, leaf_size=leaf_size)
+        leaf = b.left < 0
+        assert b.prim_count[leaf].max() <= leaf_size
+        assert np.array_equal(np.sort(b.prim_order), np.arange(len(tris)))
+        # Leaves partition the primitive order.
+        starts = np.sort(b.prim_start[leaf])
+        assert np.array_equal(np.cumsum(np.r_[0, b.prim_count[leaf][np.argsort(b.prim_start[leaf])]])[:-1], starts)
+        # Children lie inside their parent; leaves bound their triangles.
+        inner = np.nonzero(~leaf)[0]
+        for child in (b.left[inner], b.right[inner]):
+            assert (b.lo[child] >= b.lo[inner]).all() and (b.hi[child] <= b.hi[inner]).all()
+        for i in np.nonzero(leaf)[0][:2000]:
+            t = tris[b.prim_order[b.prim_start[i] : b.prim_start[i] + b.prim_count[i]]].reshape(-1, 3)
+            assert (t >= b.lo[i]).all() and (t <= b.hi[i]).all()
+
+
+def test_threaded_layout_is_a_preorder_for_every_octant():
+    tris = MESHES["sphere"]
+    b = build_bvh(tris, leaf_size=2)
+    rows = threaded_nodes(b)
+    ints = rows.view(np.int32)
+    m = b.n_nodes
+    for o in range(N_OCTANTS):
+        pre, miss = preorder(b, o)
+        assert np.array_equal(np.sort(pre), np.arange(m))
+        # Walking hit links without culling visits every row of the octant once, and
+        # every miss link points past the subtree (forward).
+        block = ints[o * m : (o + 1) * m]
+        miss_local = np.where(block[:, 6] < 0, m, block[:, 6] - o * m)
+        assert (miss_local > np.arange(m)).all()
+        # Always descending (i + 1) for inner rows, jumping from leaves, reaches all.
+        seen, i = 0, 0
+        while i != m:
+            seen += 1
+            i = i + 1 if block[i, 7] == 0 else miss_local[i]
+        assert seen == m
+
+
+def test_degenerate_inputs_build():
+    # Identical centroids cannot be split by SAH: the median fallback must still
+    # produce leaves within leaf_size.
+    tri = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], dtype=np.float32)
+    b = build_bvh(np.repeat(tri, 37, axis=0), leaf_size=4)
+    assert b.prim_count[b.left < 0].max() <= 4
+    one = bvh_from_triangles(tri)
+    h = closest_hit(one, jnp.array([[0.2, 0.2, 1.0]]), jnp.array([[0.0, 0.0, -1.0]]))
+    assert int(h.prim[0]) == 0 and float(h.t[0]) == pytest.approx(1.0)
+    np.testing.assert_allclose([float(h.b1[0]), float(h.b2[0])], [0.2, 0.2], atol=1e-6)
+    # A zero direction hits nothing; a ray behind the triangle misses.
+    h = closest_hit(one, jnp.array([[0.2, 0.2, 1.0], [0.2, 0.2, 1.0]]), jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+    assert (np.asarray(h.prim) == -1).all() and np.isinf(np.asarray(h.t)).all()
