@@ -30,7 +30,7 @@ class CameraDesc:
     world_from_camera: np.ndarray  # (4, 4) float64, rigid (no scale)
     fov: float  # full field of view in degrees along `fov_axis`
     fov_axis: str  # "x" | "y"
-    near_clip: float = 1e-4  # primary rays start this far along their direction
+    near_clip: float = 1e-4  # primary rays start at this camera-space depth (a plane z = near_clip)
     aperture_radius: float = 0.0  # thin lens only, scene units
     focus_distance: float = 1.0  # thin lens only, distance of the in-focus plane along +z
     aperture: str = "disc"  # "disc" | "ngon"

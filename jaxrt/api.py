@@ -1,0 +1,44 @@
+"""The Python entry points: load a scene, render it, save the image."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
+from jaxrt.scene.compile import CompiledScene, compile_scene
+from jaxrt.scene.load import load_description
+
+
+def load_scene(
+    source: str | Path | Mapping,
+    *,
+    spp: int | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    leaf_size: int = DEFAULT_LEAF_SIZE,
+) -> CompiledScene:
+    """Load a YAML scene (or an equivalent mapping) and compile it for rendering.
+
+    `spp`, `width`, `height` override the scene's film; `overrides` sets any other key
+    path (``{"camera.fov": 30}``).  Raises :class:`jaxrt.errors.SceneError` naming the
+    file and key for invalid input.
+    """
+    merged = dict(overrides or {})
+    for key, value in (("film.spp", spp), ("film.width", width), ("film.height", height)):
+        if value is not None:
+            merged[key] = value
+    desc = load_description(source, overrides=merged or None)
+    return compile_scene(desc, leaf_size=leaf_size)
+
+
+def save_image(path: str | Path, result, *, scene_file: str = "", exposure: float = 0.0) -> None:
+    """Write a :class:`~jaxrt.render.RenderResult`: EXR (linear float32, with spp,
+    seed, timings and the scene in its header) or PNG (sRGB-encoded, `exposure` in
+    stops)."""
+    from jaxrt.image_io import write_image
+
+    meta = dict(result.metadata(), scene=str(scene_file))
+    write_image(path, result.image, meta, exposure=exposure)

@@ -1,0 +1,102 @@
+"""Command line: ``jaxrt render SCENE [--spp N] [--seed S] [--out FILE] ...``.
+
+Bad input (a malformed scene, a missing mesh, a bad option) prints one line naming
+the file, the key and what was expected, and exits with status 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def _assignment(text: str) -> tuple[str, object]:
+    import yaml
+
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (e.g. camera.fov=30), got {text!r}")
+    key, value = text.split("=", 1)
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as e:
+        raise argparse.ArgumentTypeError(f"cannot parse the value of {key!r}: {e}") from None
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="jaxrt", description="A JAX research renderer.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a scene to an image", description="Render a YAML scene.")
+    r.add_argument("scene", help="scene file (YAML, see docs/scene-format.md)")
+    r.add_argument("--spp", type=_positive_int, help="samples per pixel (default: the scene's film.spp)")
+    r.add_argument("--seed", type=_int, default=0, help="random seed (default 0)")
+    r.add_argument("--out", help="output image, .exr (linear float) or .png (sRGB); default SCENE_NAME.exr")
+    r.add_argument("--width", type=_positive_int, help="film width in pixels")
+    r.add_argument("--height", type=_positive_int, help="film height in pixels")
+    r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops (default 0)")
+    r.add_argument(
+        "--set", dest="overrides", action="append", type=_assignment, default=[], metavar="KEY=VALUE",
+        help="override any scene key, e.g. --set camera.fov=30 --set integrator.type=normals",
+    )
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def _render(args) -> int:
+    import jaxrt
+    from jaxrt.errors import JaxrtInputError
+
+    out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".exr")
+    if out.suffix.lower() not in (".exr", ".png"):
+        raise JaxrtInputError(f"unsupported output format {out.suffix!r}; use .exr or .png", key="--out")
+    scene = jaxrt.load_scene(
+        args.scene, spp=args.spp, width=args.width, height=args.height, overrides=dict(args.overrides)
+    )
+    result = jaxrt.render(scene, seed=args.seed, progress=not args.quiet)
+    try:
+        jaxrt.save_image(out, result, scene_file=args.scene, exposure=args.exposure)
+    except OSError as e:
+        raise JaxrtInputError(f"cannot write the image: {e.strerror or e}", file=str(out)) from None
+    spec = scene.spec
+    note = " (interrupted)" if result.interrupted else ""
+    print(
+        f"wrote {out}: {spec.width}x{spec.height}, {result.spp} spp{note}, "
+        f"render {result.render_seconds:.2f} s, compile {result.compile_seconds:.2f} s, "
+        f"{result.rays_traced / max(result.render_seconds, 1e-9) / 1e6:.2f} Mrays/s",
+        file=sys.stderr,
+    )
+    return 130 if result.interrupted else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from jaxrt.errors import JaxrtInputError
+
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "render":
+            return _render(args)
+    except JaxrtInputError as e:
+        print(f"jaxrt: error: {e}", file=sys.stderr)
+        return 2
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

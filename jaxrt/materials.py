@@ -1,0 +1,175 @@
+"""The material table: per-kind parameter arrays, and what the debug integrators ask
+of a material (its albedo).
+
+Only the kinds a scene uses get arrays and code: `kinds` is part of the static scene
+spec and every per-kind branch below is a Python loop over it, so a diffuse-only
+scene's program has no conductor code at all (``jaxrt/scene/compile.py`` and
+``tests/test_compiled_scene.py`` show this).  Each kind's code runs under
+``jax.named_scope("material.<kind>")`` so it can be found in lowered programs and
+profiles.
+
+The full BSDFs (sampling, evaluation, pdf) arrive with the path tracer; the albedo
+here is the normal-incidence reflectance, good enough for ambient occlusion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrt.scene.description import MATERIAL_KINDS, MaterialDesc, TextureDesc
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TextureAtlas:
+    """All bitmap textures of a scene in one flat texel array.
+
+    ``texels`` (T, 3) float32 linear RGB, rows of texture i start at ``offset[i]``;
+    ``size`` (nT, 2) int32 width, height.  UV (0, 0) is the image's bottom-left.
+    """
+
+    texels: jax.Array
+    offset: jax.Array
+    size: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class MaterialTable:
+    """``kind`` (M,) int32: index into the spec's material kinds; ``two_sided`` (M,)
+    bool; ``params[kind][name]``: arrays with a leading M axis (rows of materials of
+    other kinds are zero and never read)."""
+
+    kind: jax.Array
+    two_sided: jax.Array
+    params: dict
+
+
+def pack_materials(
+    materials: list[MaterialDesc],
+) -> tuple[MaterialTable, tuple[str, ...], TextureAtlas | None]:
+    """Stack material descriptions into device arrays.
+
+    **Returns:** ``(table, kinds, atlas)``: `kinds` lists the kinds present in
+    canonical order (static, for the spec); `atlas` is None without textures.
+    """
+    kinds = tuple(k for k in MATERIAL_KINDS if any(m.kind == k for m in materials))
+    m = len(materials)
+    textures: list[TextureDesc] = []
+    tex_index: dict[str, int] = {}
+
+    def texture_id(v) -> int:
+        if not isinstance(v, TextureDesc):
+            return -1
+        if v.file not in tex_index:
+            tex_index[v.file] = len(textures)
+            textures.append(v)
+        return tex_index[v.file]
+
+    def rgb(v) -> np.ndarray:
+        return np.ones(3) if isinstance(v, TextureDesc) else np.broadcast_to(np.asarray(v, float), (3,))
+
+    params: dict[str, dict[str, np.ndarray]] = {}
+    for kind in kinds:
+        rows = [mat if mat.kind == kind else None for mat in materials]
+        if kind in ("diffuse", "plastic"):
+            p = {
+                "reflectance": np.array([rgb(r.params["reflectance"]) if r else np.zeros(3) for r in rows]),
+                "texture": np.array([texture_id(r.params["reflectance"]) if r else -1 for r in rows]),
+            }
+            if kind == "plastic":
+                p["int_ior"] = np.array([r.params["int_ior"] if r else 1.5 for r in rows])
+                p["ext_ior"] = np.array([r.params["ext_ior"] if r else 1.0 for r in rows])
+                p["roughness"] = np.array([r.params["roughness"] if r else 0.0 for r in rows])
+        elif kind == "conductor":
+            p = {
+                "eta": np.array([r.params["eta"] if r else np.ones(3) for r in rows]),
+                "k": np.array([r.params["k"] if r else np.zeros(3) for r in rows]),
+                "roughness": np.array([r.params["roughness"] if r else 0.0 for r in rows]),
+                "specular_reflectance": np.array(
+                    [rgb(r.params["specular_reflectance"]) if r else np.zeros(3) for r in rows]
+                ),
+            }
+        else:  # dielectric
+            p = {
+                "int_ior": np.array([r.params["int_ior"] if r else 1.5 for r in rows]),
+                "ext_ior": np.array([r.params["ext_ior"] if r else 1.0 for r in rows]),
+                "roughness": np.array([r.params["roughness"] if r else 0.0 for r in rows]),
+            }
+        params[kind] = {
+            name: jnp.asarray(a, jnp.int32 if name == "texture" else jnp.float32) for name, a in p.items()
+        }
+    table = MaterialTable(
+        kind=jnp.asarray([kinds.index(mat.kind) for mat in materials], jnp.int32).reshape(m),
+        two_sided=jnp.asarray([mat.two_sided for mat in materials], bool).reshape(m),
+        params=params,
+    )
+    atlas = None
+    if textures:
+        offsets = np.cumsum([0] + [t.pixels.shape[0] * t.pixels.shape[1] for t in textures])[:-1]
+        atlas = TextureAtlas(
+            texels=jnp.asarray(np.concatenate([t.pixels.reshape(-1, 3) for t in textures]), jnp.float32),
+            offset=jnp.asarray(offsets, jnp.int32),
+            size=jnp.asarray([[t.pixels.shape[1], t.pixels.shape[0]] for t in textures], jnp.int32),
+        )
+    return table, kinds, atlas
+
+
+def lookup_texture(atlas: TextureAtlas, texture: jax.Array, uv: jax.Array) -> jax.Array:
+    """Bilinear, repeat-wrapped lookup. `texture` (n,) int32 (>= 0), `uv` (n, 2) -> (n, 3)."""
+    tex = jnp.maximum(texture, 0)
+    w, h = atlas.size[tex, 0], atlas.size[tex, 1]
+    # Texel centres sit at half-integers; v = 0 is the bottom row of the image.
+    x = uv[:, 0] * w - 0.5
+    y = (1.0 - uv[:, 1]) * h - 0.5
+    x0, y0 = jnp.floor(x), jnp.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x0, y0 = x0.astype(jnp.int32), y0.astype(jnp.int32)
+
+    def texel(ix, iy):
+        return atlas.texels[atlas.offset[tex] + jnp.mod(iy, h) * w + jnp.mod(ix, w)]
+
+    top = texel(x0, y0) * (1 - fx) + texel(x0 + 1, y0) * fx
+    bottom = texel(x0, y0 + 1) * (1 - fx) + texel(x0 + 1, y0 + 1) * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def _fresnel_conductor_normal(eta: jax.Array, k: jax.Array) -> jax.Array:
+    return ((eta - 1) ** 2 + k**2) / ((eta + 1) ** 2 + k**2)
+
+
+def _fresnel_dielectric_normal(int_ior: jax.Array, ext_ior: jax.Array) -> jax.Array:
+    return ((int_ior - ext_ior) / (int_ior + ext_ior)) ** 2
+
+
+def albedo(
+    table: MaterialTable,
+    kinds: tuple[str, ...],
+    atlas: TextureAtlas | None,
+    material: jax.Array,
+    uv: jax.Array,
+) -> jax.Array:
+    """Normal-incidence reflectance (n, 3) of materials (n,) at surface UVs (n, 2)."""
+    out = jnp.zeros(material.shape + (3,), jnp.float32)
+    kind = table.kind[material]
+    for i, name in enumerate(kinds):
+        with jax.named_scope(f"material.{name}"):
+            p = {key: v[material] for key, v in table.params[name].items()}
+            if name in ("diffuse", "plastic"):
+                value = p["reflectance"]
+                if atlas is not None:
+                    textured = lookup_texture(atlas, p["texture"], uv)
+                    value = jnp.where((p["texture"] >= 0)[:, None], textured, value)
+                if name == "plastic":
+                    f0 = _fresnel_dielectric_normal(p["int_ior"], p["ext_ior"])[:, None]
+                    value = f0 + (1 - f0) * value
+            elif name == "conductor":
+                value = _fresnel_conductor_normal(p["eta"], p["k"]) * p["specular_reflectance"]
+            else:
+                value = jnp.broadcast_to(_fresnel_dielectric_normal(p["int_ior"], p["ext_ior"])[:, None], out.shape)
+            out = jnp.where((kind == i)[:, None], value, out)
+    return out

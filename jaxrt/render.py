@@ -1,0 +1,176 @@
+"""Progressive rendering: sample passes accumulate into a running sum on the device.
+
+One pass renders one sample per pixel for the whole film, so memory is independent
+of spp.  The pass is compiled once per scene structure (spec, array shapes) and
+cached; its compile time is reported apart from render time.  Alongside the sum the
+pass keeps the per-pixel sum of squares, so the variance of the estimate is known
+without a second render.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrt.camera import generate_rays
+from jaxrt.integrators import INTEGRATORS
+from jaxrt.sampling.rng import Purpose, base_key, uniforms
+from jaxrt.scene.compile import CompiledScene, Scene, SceneSpec
+
+
+@dataclasses.dataclass
+class RenderResult:
+    """A finished (or interrupted) render.
+
+    - `image`: (H, W, 3) float32 per-pixel sample mean (linear radiance).
+    - `second_moment`: (H, W, 3) per-pixel mean of squared samples, so the variance of
+      one sample is ``second_moment - image**2`` and that of the mean is that / spp.
+    - `spp`: samples per pixel actually taken; `seed`.
+    - `compile_seconds`: tracing + XLA compilation (0 when cached); `render_seconds`:
+      wall time of the sample passes only.
+    - `rays_traced`: camera, shadow and bounce rays, all passes.
+    - `interrupted`: True if stopped early (Ctrl-C); the image holds the passes done.
+    """
+
+    image: np.ndarray
+    second_moment: np.ndarray
+    spp: int
+    seed: int
+    compile_seconds: float
+    render_seconds: float
+    rays_traced: int
+    interrupted: bool = False
+
+    @property
+    def variance(self) -> np.ndarray:
+        """Per-pixel variance of the mean (H, W, 3), unbiased (divides by spp - 1)."""
+        if self.spp < 2:
+            return np.full_like(self.image, np.nan)
+        var_sample = np.maximum(self.second_moment - self.image**2, 0.0) * self.spp / (self.spp - 1)
+        return var_sample / self.spp
+
+    def metadata(self) -> dict:
+        return {
+            "spp": self.spp,
+            "seed": self.seed,
+            "render_time_s": round(self.render_seconds, 6),
+            "compile_time_s": round(self.compile_seconds, 6),
+            "rays_traced": str(self.rays_traced),
+        }
+
+
+def _sample_pass(scene: Scene, spec: SceneSpec, key, sample, total, total_sq):
+    w, h = spec.width, spec.height
+    pixels = jnp.arange(w * h, dtype=jnp.int32)
+    u_film = uniforms(key, sample, 0, Purpose.FILM, pixels, 2)
+    film_xy = jnp.stack([(pixels % w).astype(jnp.float32), (pixels // w).astype(jnp.float32)], axis=-1) + u_film
+    u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.camera.kind == "thinlens" else None
+    origins, directions, t_min = generate_rays(scene.camera, spec.camera, film_xy, u_lens)
+    radiance, rays = INTEGRATORS[spec.integrator](scene, spec, key, sample, pixels, origins, directions, t_min)
+    return total + radiance, total_sq + radiance * radiance, rays
+
+
+_jitted_pass = jax.jit(_sample_pass, static_argnums=1, donate_argnums=(4, 5))
+_compiled: dict = {}
+
+
+def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float]:
+    leaves, tree = jax.tree_util.tree_flatten((scene, args))
+    cache_key = (spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves))
+    if cache_key in _compiled:
+        return _compiled[cache_key], 0.0
+    start = time.perf_counter()
+    compiled = _jitted_pass.lower(scene, spec, *args).compile()
+    _compiled[cache_key] = compiled
+    return compiled, time.perf_counter() - start
+
+
+def lower_pass(compiled_scene: CompiledScene):
+    """The lowered (not compiled) sample pass of a scene, for inspecting its program."""
+    scene, spec = compiled_scene.scene, compiled_scene.spec
+    zeros = jnp.zeros((spec.width * spec.height, 3), jnp.float32)
+    return _jitted_pass.lower(scene, spec, base_key(0), jnp.int32(0), zeros, zeros)
+
+
+def render(
+    scene: CompiledScene | str,
+    spp: int | None = None,
+    seed: int = 0,
+    *,
+    progress: bool = True,
+    on_pass: Callable[[int], None] | None = None,
+) -> RenderResult:
+    """Render a scene progressively.
+
+    **Arguments:**
+
+    - `scene`: a :class:`CompiledScene` (from :func:`jaxrt.load_scene`) or a path.
+    - `spp`: samples per pixel (default: the scene's film spp).
+    - `seed`: the root of every random number of the render.
+    - `progress`: show a progress bar (passes, samples/s, ETA) on stderr.
+    - `on_pass`: called with the number of finished passes after each one.
+
+    **Returns:** a :class:`RenderResult`.  Ctrl-C stops after the current pass and
+    returns what was rendered, with ``interrupted=True``.
+    """
+    if isinstance(scene, str) or hasattr(scene, "__fspath__"):
+        from jaxrt.api import load_scene
+
+        scene = load_scene(scene)
+    spec = scene.spec
+    spp = scene.description.film.spp if spp is None else int(spp)
+    if spp < 1:
+        raise ValueError(f"spp must be >= 1, got {spp}")
+    n = spec.width * spec.height
+    key = base_key(seed)
+    total = jnp.zeros((n, 3), jnp.float32)
+    total_sq = jnp.zeros((n, 3), jnp.float32)
+    run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), total, total_sq))
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=spp, unit="spp", desc="render", dynamic_ncols=True, leave=True)
+    rays, done, interrupted = 0, 0, False
+    start = time.perf_counter()
+    try:
+        for sample in range(spp):
+            total, total_sq, pass_rays = run(scene.scene, key, jnp.int32(sample), total, total_sq)
+            rays += int(pass_rays)  # also waits for the pass, so timing and progress are honest
+            done += 1
+            if bar is not None:
+                elapsed = max(time.perf_counter() - start, 1e-9)
+                bar.update(1)
+                bar.set_postfix_str(f"{done * n / elapsed / 1e6:.2f} Msamples/s, {rays / elapsed / 1e6:.2f} Mrays/s")
+            if on_pass is not None:
+                on_pass(done)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    render_seconds = time.perf_counter() - start
+    scale = 1.0 / max(done, 1)
+    mean = np.asarray(total).reshape(spec.height, spec.width, 3) * scale
+    second = np.asarray(total_sq).reshape(spec.height, spec.width, 3) * scale
+    return RenderResult(
+        image=mean.astype(np.float32),
+        second_moment=second.astype(np.float32),
+        spp=done,
+        seed=seed,
+        compile_seconds=compile_seconds,
+        render_seconds=render_seconds,
+        rays_traced=rays,
+        interrupted=interrupted,
+    )
+
+
+def samples_per_second(result: RenderResult, width: int, height: int) -> float:
+    return result.spp * width * height / result.render_seconds if result.render_seconds > 0 else math.nan

@@ -1,0 +1,222 @@
+"""Compile a scene description into a device pytree plus its static structure.
+
+`Scene` holds only arrays (a pytree, passed to jitted stages as an argument, never
+closed over, so XLA does not constant-fold megabytes of geometry into the program).
+`SceneSpec` is frozen and hashable: which material and emitter kinds exist, how many,
+which optional attributes (UVs, shading normals, textures) are present, the camera's
+structure and the integrator.  Jitted stages take the spec as a static argument, so
+the compiled program contains code only for what the scene has; changing any array
+(a light's radiance, a material's colour) reuses the compiled program.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
+from jaxrt.bvh.traverse import BVH, bvh_from_triangles
+from jaxrt.camera import CameraParams, CameraSpec, camera_from_desc
+from jaxrt.errors import SceneError
+from jaxrt.materials import MaterialTable, TextureAtlas, pack_materials
+from jaxrt.scene.description import EMITTER_KINDS, SceneDescription
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneSpec:
+    """Static structure of a scene (hashable; jit specialises on it)."""
+
+    material_kinds: tuple[str, ...]
+    emitter_kinds: tuple[str, ...]
+    emitter_counts: tuple[tuple[str, int], ...]
+    n_triangles: int
+    n_materials: int
+    has_textures: bool
+    has_shading_normals: bool
+    has_uvs: bool
+    camera: CameraSpec
+    integrator: str
+
+    @property
+    def width(self) -> int:
+        return self.camera.width
+
+    @property
+    def height(self) -> int:
+        return self.camera.height
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Geometry:
+    """Per-triangle attributes in input order: ``vertices`` (N, 3, 3), ``normals``
+    (N, 3, 3) unit shading normals per vertex (None without any), ``uvs`` (N, 3, 2)
+    (None without any), ``material`` (N,) int32."""
+
+    vertices: jax.Array
+    normals: jax.Array | None
+    uvs: jax.Array | None
+    material: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Emitters:
+    """Emitter parameters by kind; a field is None when the scene has no such kind.
+
+    - ``area_radiance`` (N, 3): per-triangle emitted radiance (0 for non-emitters),
+      ``area_two_sided`` (N,) bool.
+    - ``point_position``, ``point_intensity`` (P, 3).
+    - ``directional_direction`` (D, 3) unit, the way light travels;
+      ``directional_irradiance`` (D, 3).
+    - ``constant_radiance`` (3,): the sum of all constant environments.
+    """
+
+    area_radiance: jax.Array | None = None
+    area_two_sided: jax.Array | None = None
+    point_position: jax.Array | None = None
+    point_intensity: jax.Array | None = None
+    directional_direction: jax.Array | None = None
+    directional_irradiance: jax.Array | None = None
+    constant_radiance: jax.Array | None = None
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """Everything a render reads, as device arrays."""
+
+    bvh: BVH
+    geometry: Geometry
+    materials: MaterialTable
+    textures: TextureAtlas | None
+    emitters: Emitters
+    camera: CameraParams
+    integrator: dict
+    scale: jax.Array  # () the scene's bounding-box diagonal, for ray offsets
+
+
+@dataclasses.dataclass(frozen=True)
+class CompiledScene:
+    """A loaded scene: device arrays, static spec, the description it came from, and
+    how long building took (seconds)."""
+
+    scene: Scene
+    spec: SceneSpec
+    description: SceneDescription
+    build_seconds: float
+
+
+def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE) -> CompiledScene:
+    """Turn a validated :class:`SceneDescription` into a :class:`CompiledScene`."""
+    start = time.perf_counter()
+    meshes = desc.meshes
+    if not meshes or sum(len(m.faces) for m in meshes) == 0:
+        raise SceneError("the scene has no triangles; add at least one shape", file=desc.file or None, key="shapes")
+    names = list(desc.materials)
+    for m in meshes:
+        if m.material not in desc.materials:
+            raise SceneError(
+                f"unknown material {m.material!r}; defined: {', '.join(names)}", file=desc.file or None, key=m.key
+            )
+
+    tris = np.concatenate([m.vertices[m.faces] for m in meshes]).astype(np.float32)
+    if not np.isfinite(tris).all():
+        raise SceneError("geometry contains NaN or infinite coordinates", file=desc.file or None, key="shapes")
+    has_normals = any(m.normals is not None for m in meshes)
+    has_uvs = any(m.uvs is not None for m in meshes)
+
+    def per_mesh_normals(m):
+        if m.normals is not None:
+            return m.normals[m.faces]
+        v = m.vertices[m.faces]
+        ng = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        ng /= np.maximum(np.linalg.norm(ng, axis=-1, keepdims=True), 1e-300)
+        return np.repeat(ng[:, None], 3, axis=1)
+
+    normals = np.concatenate([per_mesh_normals(m) for m in meshes]) if has_normals else None
+    uvs = (
+        np.concatenate([m.uvs[m.faces] if m.uvs is not None else np.zeros((len(m.faces), 3, 2)) for m in meshes])
+        if has_uvs
+        else None
+    )
+    material = np.concatenate([np.full(len(m.faces), names.index(m.material)) for m in meshes])
+    table, kinds, atlas = pack_materials([desc.materials[n] for n in names])
+
+    emitters, counts = _pack_emitters(desc)
+    camera, camera_spec = camera_from_desc(desc.camera, desc.film)
+    lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
+    bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
+    integrator = {
+        k: jnp.asarray(v, jnp.float32) for k, v in desc.integrator.params.items() if isinstance(v, (int, float))
+    }
+    scene = Scene(
+        bvh=bvh,
+        geometry=Geometry(
+            vertices=jnp.asarray(tris),
+            normals=None if normals is None else jnp.asarray(normals, jnp.float32),
+            uvs=None if uvs is None else jnp.asarray(uvs, jnp.float32),
+            material=jnp.asarray(material, jnp.int32),
+        ),
+        materials=table,
+        textures=atlas,
+        emitters=emitters,
+        camera=camera,
+        integrator=integrator,
+        scale=jnp.asarray(float(np.linalg.norm(hi - lo)) or 1.0, jnp.float32),
+    )
+    spec = SceneSpec(
+        material_kinds=kinds,
+        emitter_kinds=tuple(k for k, _ in counts),
+        emitter_counts=counts,
+        n_triangles=int(tris.shape[0]),
+        n_materials=len(names),
+        has_textures=atlas is not None,
+        has_shading_normals=has_normals,
+        has_uvs=has_uvs,
+        camera=camera_spec,
+        integrator=desc.integrator.kind,
+    )
+    return CompiledScene(scene=scene, spec=spec, description=desc, build_seconds=time.perf_counter() - start)
+
+
+def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, int], ...]]:
+    fields = {}
+    counts = {}
+    emissive = [m for m in desc.meshes if m.emitter is not None]
+    if emissive:
+        radiance = np.concatenate(
+            [
+                np.broadcast_to(np.asarray(m.emitter.params["radiance"], float) if m.emitter else 0.0, (len(m.faces), 3))
+                for m in desc.meshes
+            ]
+        )
+        two_sided = np.concatenate(
+            [np.full(len(m.faces), bool(m.emitter and m.emitter.two_sided)) for m in desc.meshes]
+        )
+        fields["area_radiance"] = jnp.asarray(radiance, jnp.float32)
+        fields["area_two_sided"] = jnp.asarray(two_sided)
+        counts["area"] = len(emissive)
+    by_kind = {k: [e for e in desc.emitters if e.kind == k] for k in EMITTER_KINDS}
+    if by_kind["point"]:
+        fields["point_position"] = jnp.asarray([e.params["position"] for e in by_kind["point"]], jnp.float32)
+        fields["point_intensity"] = jnp.asarray([e.params["intensity"] for e in by_kind["point"]], jnp.float32)
+    if by_kind["directional"]:
+        d = np.asarray([e.params["direction"] for e in by_kind["directional"]], float)
+        fields["directional_direction"] = jnp.asarray(d / np.linalg.norm(d, axis=-1, keepdims=True), jnp.float32)
+        fields["directional_irradiance"] = jnp.asarray(
+            [e.params["irradiance"] for e in by_kind["directional"]], jnp.float32
+        )
+    if by_kind["constant"]:
+        fields["constant_radiance"] = jnp.asarray(
+            np.sum([np.broadcast_to(e.params["radiance"], (3,)) for e in by_kind["constant"]], axis=0), jnp.float32
+        )
+    for k in ("point", "directional", "constant"):
+        if by_kind[k]:
+            counts[k] = len(by_kind[k])
+    ordered = tuple((k, counts[k]) for k in EMITTER_KINDS if k in counts)
+    return Emitters(**fields), ordered
