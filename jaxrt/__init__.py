@@ -8,7 +8,7 @@
 
 from jaxrt.api import load_scene, save_image
 from jaxrt.errors import JaxrtInputError, SceneError
-from jaxrt.render import RenderResult, render
+from jaxrt.progressive import RenderResult, render
 
 __version__ = "0.1.0"
 

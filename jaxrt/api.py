@@ -35,7 +35,7 @@ def load_scene(
 
 
 def save_image(path: str | Path, result, *, scene_file: str = "", exposure: float = 0.0) -> None:
-    """Write a :class:`~jaxrt.render.RenderResult`: EXR (linear float32, with spp,
+    """Write a :class:`~jaxrt.progressive.RenderResult`: EXR (linear float32, with spp,
     seed, timings and the scene in its header) or PNG (sRGB-encoded, `exposure` in
     stops)."""
     from jaxrt.image_io import write_image
