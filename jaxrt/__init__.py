@@ -6,9 +6,13 @@
     jaxrt.save_image("cornell.exr", result, scene_file="scenes/cornell-box.yaml")
 """
 
-from jaxrt.api import load_scene, save_image
-from jaxrt.errors import JaxrtInputError, SceneError
-from jaxrt.progressive import RenderResult, render
+from jaxrt.host_devices import configure_host_devices
+
+configure_host_devices()  # before JAX starts its CPU backend; see jaxrt/host_devices.py
+
+from jaxrt.api import load_scene, save_image  # noqa: E402
+from jaxrt.errors import JaxrtInputError, SceneError  # noqa: E402
+from jaxrt.progressive import RenderResult, render  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -37,7 +37,8 @@ def _assignment(text: str) -> tuple[str, object]:
     try:
         return key.strip(), yaml.safe_load(value)
     except yaml.YAMLError as e:
-        raise argparse.ArgumentTypeError(f"cannot parse the value of {key!r}: {e}") from None
+        detail = " ".join(str(e).split())  # one line: YAML's message spans several
+        raise argparse.ArgumentTypeError(f"cannot parse the value of {key!r}: {detail}") from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -65,7 +66,9 @@ def _render(args) -> int:
 
     out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".exr")
     if out.suffix.lower() not in (".exr", ".png"):
-        raise JaxrtInputError(f"unsupported output format {out.suffix!r}; use .exr or .png", key="--out")
+        raise JaxrtInputError(
+            f"unsupported output format {out.suffix!r} for {out}; use .exr or .png", key="--out"
+        )
     scene = jaxrt.load_scene(
         args.scene, spp=args.spp, width=args.width, height=args.height, overrides=dict(args.overrides)
     )

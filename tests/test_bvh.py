@@ -25,10 +25,9 @@ from jaxrt.bvh.traverse import brute_force_closest_hit, bvh_from_triangles, clos
 DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "meshes"
 SHARED_BUNNY = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes" / "stanford-bunny.obj"
 N_RAYS = 100_000
-# Brute force over the 69k-triangle bunny costs 7e9 ray/triangle tests for 10^5 rays
-# (about 3 minutes on 2 cores), so the suite uses 2.5e4 there; experiments/bvh_validate.py
-# runs the full 10^5 (see experiments/README.md for its result).
-RAYS_PER_MESH = {"bunny": 25_000}
+# Brute force over the 69k-triangle bunny is 7e9 ray/triangle tests for 10^5 rays
+# (about 2 minutes on 2 cores); kept at full size because it is the realistic mesh.
+RAYS_PER_MESH: dict[str, int] = {}
 
 
 def _bunny_path() -> pathlib.Path:
@@ -185,12 +184,13 @@ def _pairwise_t(tris, origins, dirs):
 
 @jax.jit
 def _pairwise_t_jit(tris, origins, dirs):
-    from jaxrt.bvh.triangle import intersect_triangles, shear_ray
+    from jaxrt.bvh.triangle import intersect_triangles, permute_axes, shear_ray
 
-    d = dirs
-    hit, t, _, _ = intersect_triangles(
-        jnp.asarray(tris.reshape(-1, 9)), jnp.asarray(origins), shear_ray(d), jnp.zeros(len(d)), jnp.full(len(d), jnp.inf)
-    )
+    ray = shear_ray(origins, dirs)
+    t3 = tris.reshape(-1, 3, 3)
+    tri = jnp.concatenate([permute_axes(t3[:, i], ray.kz) for i in range(3)], axis=-1)
+    n = dirs.shape[0]
+    hit, t, _, _ = intersect_triangles(tri, ray, jnp.zeros(n), jnp.full(n, jnp.inf))
     return jnp.where(hit, t, jnp.inf)
 
 

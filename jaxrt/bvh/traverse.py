@@ -30,7 +30,7 @@ from jax import lax
 
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
-from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, shear_ray
+from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
 
 DEFAULT_SLOTS = 4096
 DEFAULT_STEPS_PER_REFILL = 4
@@ -51,7 +51,10 @@ class BVH:
     """Device arrays of a BVH, ready for traversal (a pytree; pass it as an argument).
 
     - ``nodes`` (8 M, 8) float32: threaded rows of the eight octant orderings.
-    - ``triangles`` (N, 9) float32: vertices in leaf order.
+    - ``triangles`` (3 N, 9) float32: vertices in leaf order, stored three times with
+      the coordinates permuted for rays of each dominant axis
+      (:func:`~jaxrt.bvh.triangle.permuted_triangles`), so a test needs one gather
+      and no per-coordinate selects.
     - ``prim_ids`` (N,) int32: the input index of each leaf-order triangle.
     - ``n_nodes`` (): M, as an int32 array so it is data, not structure.
     """
@@ -86,7 +89,7 @@ def bvh_from_triangles(
     build = build_bvh(triangles, leaf_size=leaf_size, bins=bins)
     return BVH(
         nodes=jnp.asarray(threaded_nodes(build)),
-        triangles=jnp.asarray(leaf_triangles(triangles, build)),
+        triangles=jnp.asarray(permuted_triangles(leaf_triangles(triangles, build))),
         prim_ids=jnp.asarray(build.prim_order.astype(np.int32)),
         n_nodes=jnp.asarray(build.n_nodes, dtype=jnp.int32),
     )
@@ -125,50 +128,81 @@ def _root_row(direction: jax.Array, n_nodes: jax.Array) -> jax.Array:
     return octant * n_nodes
 
 
+# Columns of the packed per-ray row: one gather loads a ray into a slot.
+_O, _INV, _OP, _SHEAR, _TMIN, _TMAX, _ROOT, _KZ = 0, 3, 6, 9, 12, 13, 14, 15
+_RAY_COLUMNS = 16
+
+
+def _pack_rays(bvh, origins, directions, t_min, t_max):
+    f32, i32 = jnp.float32, jnp.int32
+    directions = directions.astype(f32)
+    origins = origins.astype(f32)
+    sheared = shear_ray(origins, directions)
+    # A zero direction hits nothing: give it an empty interval.
+    degenerate = jnp.all(directions == 0, axis=-1)
+    t_max = jnp.where(degenerate, -jnp.inf, t_max.astype(f32))
+    ints = jnp.stack([_root_row(directions, bvh.n_nodes), sheared.kz], axis=-1).astype(i32)
+    return jnp.concatenate(
+        [
+            origins,
+            _safe_inverse(directions),
+            sheared.origin,
+            sheared.shear,
+            t_min.astype(f32)[:, None],
+            t_max[:, None],
+            lax.bitcast_convert_type(ints, f32),
+        ],
+        axis=-1,
+    )
+
+
 @functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill"))
 def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill):
     n_rays = origins.shape[0]
     k = min(slots, n_rays)
-    n_tris = bvh.triangles.shape[0]
+    n_tris = bvh.triangles.shape[0] // 3
     n_rows = bvh.nodes.shape[0]
     f32, i32 = jnp.float32, jnp.int32
-
-    directions = directions.astype(f32)
-    inv_dir_all = _safe_inverse(directions)
-    sheared_all = shear_ray(directions)
-    # A zero direction hits nothing: give it an empty interval.
-    degenerate = jnp.all(directions == 0, axis=-1)
-    t_max = jnp.where(degenerate, -jnp.inf, t_max.astype(f32))
-    root_all = _root_row(directions, bvh.n_nodes)
+    rays = _pack_rays(bvh, origins, directions, t_min, t_max)
 
     def load(ray):
-        """Per-slot ray data for ray indices `ray` (k,); out-of-range -> inactive."""
+        """Slot state for ray indices `ray` (k,); out-of-range -> an idle slot."""
         live = ray < n_rays
-        r = jnp.minimum(ray, n_rays - 1)
+        row = rays[jnp.minimum(ray, n_rays - 1)]
+        ints = lax.bitcast_convert_type(row[:, _ROOT:], i32)
         return dict(
             ray=jnp.where(live, ray, n_rays),
-            node=jnp.where(live, root_all[r], -1),
+            node=jnp.where(live, ints[:, 0], -1),
             tri=jnp.zeros(k, i32),
             tri_end=jnp.zeros(k, i32),
-            t=jnp.where(live, t_max[r], -jnp.inf),
+            t=jnp.where(live, row[:, _TMAX], -jnp.inf),
             prim=jnp.full(k, -1, i32),
             b1=jnp.zeros(k, f32),
             b2=jnp.zeros(k, f32),
-            o=origins[r].astype(f32),
-            inv_d=inv_dir_all[r],
-            kx=sheared_all.kx[r],
-            ky=sheared_all.ky[r],
-            kz=sheared_all.kz[r],
-            shear=sheared_all.shear[r],
-            t_min=t_min[r].astype(f32),
+            tri_base=ints[:, 1] * n_tris,
+            # Structure of arrays: one contiguous (k,) array per ray constant.  Column
+            # slices of a (k, 16) row would be strided reads in every fused loop.
+            **{f"r{c}": row[:, c] for c in range(_TMAX)},
         )
 
     def step(s):
+        col = lambda c: jnp.stack([s[f"r{c + i}"] for i in range(3)], axis=-1)  # noqa: E731
+        o, inv_d, t_min_s = col(_O), col(_INV), s[f"r{_TMIN}"]
         in_leaf = s["tri"] < s["tri_end"]
-        # Triangle work (masked off for slots in node mode).
-        tri = bvh.triangles[jnp.minimum(s["tri"], n_tris - 1)]
-        ray = ShearedRay(kx=s["kx"], ky=s["ky"], kz=s["kz"], shear=s["shear"])
-        hit, t_hit, b1, b2 = intersect_triangles(tri, s["o"], ray, s["t_min"], s["t"])
+        # Triangle work (masked off for slots in node mode).  Both tests run inside a
+        # `cond`: XLA's CPU fusion would otherwise duplicate each test into every one
+        # of its consumers (we measured the triangle test computed six times per
+        # step); a control-flow boundary makes it compute once and materialise its
+        # outputs.  The predicate also skips a test no slot needs this step.
+        def triangle_test():
+            tri = bvh.triangles[s["tri_base"] + jnp.minimum(s["tri"], n_tris - 1)]
+            ray = ShearedRay(kz=None, origin=col(_OP), shear=col(_SHEAR))
+            return intersect_triangles(tri, ray, t_min_s, s["t"])
+
+        def no_triangle():
+            return jnp.zeros(k, bool), s["t"], s["b1"], s["b2"]
+
+        hit, t_hit, b1, b2 = lax.cond(jnp.any(in_leaf), triangle_test, no_triangle)
         hit = in_leaf & hit
         t = jnp.where(hit, t_hit, s["t"])
         prim = jnp.where(hit, s["tri"], s["prim"])
@@ -180,11 +214,17 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         # Node work (masked off for slots in triangle mode).
         node = s["node"]
         do_node = (~in_leaf) & (node >= 0)
-        row = bvh.nodes[jnp.clip(node, 0, n_rows - 1)]
-        lo, hi = row[:, 0:3], row[:, 3:6]
-        words = lax.bitcast_convert_type(row[:, 6:8], i32)
-        miss, leaf = words[:, 0], words[:, 1]
-        box_hit = _slab(lo, hi, s["o"], s["inv_d"], s["t_min"], t)
+
+        def box_test():
+            node_row = bvh.nodes[jnp.clip(node, 0, n_rows - 1)]
+            words = lax.bitcast_convert_type(node_row[:, 6:8], i32)
+            box_hit = _slab(node_row[:, 0:3], node_row[:, 3:6], o, inv_d, t_min_s, t)
+            return box_hit, words[:, 0], words[:, 1]
+
+        def no_box():
+            return jnp.zeros(k, bool), jnp.full(k, -1, i32), jnp.zeros(k, i32)
+
+        box_hit, miss, leaf = lax.cond(jnp.any(do_node), box_test, no_box)
         is_leaf = leaf != 0
         enter = do_node & box_hit & is_leaf
         start = leaf >> LEAF_COUNT_BITS
@@ -210,14 +250,15 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
     )
 
     def cond(carry):
-        s, _, next_ray = carry
+        s, _, next_ray, _ = carry
         return jnp.any(active(s)) | (next_ray < n_rays)
 
     def body(carry):
-        s, out, next_ray = carry
+        s, out, next_ray, iterations = carry
         for _ in range(steps_per_refill):
             s = step(s)
-        done = (~active(s)) & (s["ray"] < n_rays)
+        free = ~active(s)
+        done = free & (s["ray"] < n_rays)
         idx = jnp.where(done, s["ray"], n_rays)  # n_rays is out of range: dropped
         t_o, p_o, b1_o, b2_o = out
         found = s["prim"] >= 0
@@ -228,17 +269,62 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
             b2_o.at[idx].set(s["b2"], mode="drop"),
         )
         # Refill finished slots, in slot order, from the head of the batch.
-        free = ~active(s)
         rank = jnp.cumsum(free.astype(i32)) - 1
         fresh = load(jnp.where(free, next_ray + rank, n_rays))
         s = {name: jnp.where(free.reshape((-1,) + (1,) * (v.ndim - 1)), fresh[name], v) for name, v in s.items()}
         next_ray = next_ray + jnp.sum(free.astype(i32))
-        return s, out, next_ray
+        return s, out, next_ray, iterations + 1
 
     s0 = load(jnp.arange(k, dtype=i32))
-    _, (t, prim, b1, b2), _ = lax.while_loop(cond, body, (s0, out0, jnp.asarray(k, i32)))
+    carry = (s0, out0, jnp.asarray(k, i32), jnp.asarray(0, i32))
+    _, (t, prim, b1, b2), _, iterations = lax.while_loop(cond, body, carry)
     prim = jnp.where(prim >= 0, bvh.prim_ids[jnp.maximum(prim, 0)], -1)
-    return t, prim, b1, b2
+    # `iterations` (loop trips, each `steps_per_refill` steps of `k` slots) is for
+    # benchmarks: lane utilisation = steps actually needed / (iterations * steps * k).
+    return t, prim, b1, b2, iterations
+
+
+def _over_devices(fn, bvh, *rays):
+    """Run a traversal with the ray batch split across the local CPU devices.
+
+    XLA's own threads barely use a second core for this loop, so the batch is sharded
+    over host devices (``--xla_force_host_platform_device_count``, which the CLI sets
+    to the core count) with the BVH replicated; we measured 1.3-1.9x on 2 cores.  With
+    one device this is a plain call.  The batch is padded with zero-direction rays,
+    which hit nothing.
+    """
+    devices = [d for d in jax.local_devices() if d.platform == "cpu"]
+    n = rays[0].shape[0]
+    if len(devices) < 2 or n < 1024 * len(devices) or len(devices) != jax.local_device_count():
+        return fn(bvh, *rays)
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
+
+    m = len(devices)
+    pad = (-n) % m
+    rays = tuple(jnp.concatenate([r, jnp.zeros((pad,) + r.shape[1:], r.dtype)]) if pad else r for r in rays)
+    mesh = Mesh(np.array(devices), ("rays",), axis_types=(jax.sharding.AxisType.Auto,))
+    out = jax.shard_map(
+        fn,
+        mesh=mesh,
+        in_specs=(P(),) + (P("rays"),) * len(rays),
+        out_specs=P("rays"),
+        # The traversal's conds mix per-shard and constant values; nothing here
+        # communicates across shards, so the varying-axis check has nothing to add.
+        check_vma=False,
+    )(bvh, *rays)
+    return jax.tree_util.tree_map(lambda x: x[:n], out)
+
+
+@functools.partial(jax.jit, static_argnums=(5, 6, 7))
+def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_refill):
+    def run(b, o, d, lo, hi):
+        t, prim, b1, b2, _ = _traverse(
+            b, o, d, lo, hi, any_hit=any_hit, slots=slots, steps_per_refill=steps_per_refill
+        )
+        return prim >= 0 if any_hit else Hit(t=t, prim=prim, b1=b1, b2=b2)
+
+    return _over_devices(run, bvh, origins, directions, t_min, t_max)
 
 
 def closest_hit(
@@ -266,10 +352,7 @@ def closest_hit(
     n = origins.shape[0]
     t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
     t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
-    t, prim, b1, b2 = _traverse(
-        bvh, origins, directions, t_min, t_max, any_hit=False, slots=slots, steps_per_refill=steps_per_refill
-    )
-    return Hit(t=t, prim=prim, b1=b1, b2=b2)
+    return _query(bvh, jnp.asarray(origins), jnp.asarray(directions), t_min, t_max, False, slots, steps_per_refill)
 
 
 def occluded(
@@ -287,10 +370,7 @@ def occluded(
     n = origins.shape[0]
     t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
     t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
-    _, prim, _, _ = _traverse(
-        bvh, origins, directions, t_min, t_max, any_hit=True, slots=slots, steps_per_refill=steps_per_refill
-    )
-    return prim >= 0
+    return _query(bvh, jnp.asarray(origins), jnp.asarray(directions), t_min, t_max, True, slots, steps_per_refill)
 
 
 def brute_force_closest_hit(
@@ -306,21 +386,27 @@ def brute_force_closest_hit(
     n_tri = tris.shape[0]
     pad = (-n_tri) % tri_block
     # Padding triangles are degenerate (all vertices equal): det == 0, never hit.
-    tris = np.concatenate([tris, np.zeros((pad, 9), np.float32)]).reshape(-1, tri_block, 9)
+    tris = np.concatenate([tris, np.zeros((pad, 9), np.float32)])
+    perm = permuted_triangles(tris).reshape(3, -1, tri_block, 9)
     origins = np.asarray(origins, np.float32)
     directions = np.asarray(directions, np.float32)
     n = origins.shape[0]
     t_min = np.broadcast_to(np.asarray(t_min, np.float32), (n,))
     t_max = np.broadcast_to(np.asarray(t_max, np.float32), (n,))
-    outs = [
-        _brute_force_block(
-            jnp.asarray(tris),
-            *(jnp.asarray(_pad_rows(a[s : s + ray_block], ray_block)) for a in (origins, directions, t_min, t_max)),
-        )
-        for s in range(0, n, ray_block)
-    ]
-    t, prim, b1, b2 = (np.concatenate([o[i] for o in outs])[:n] for i in range(4))
-    return Hit(t=jnp.asarray(t), prim=jnp.asarray(prim), b1=jnp.asarray(b1), b2=jnp.asarray(b2))
+    # Rays grouped by dominant axis all use one permuted copy of the triangles.
+    kz = np.asarray(shear_ray(jnp.asarray(origins), jnp.asarray(directions)).kz)
+    out = [np.full(n, np.inf, np.float32), np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.float32)]
+    for axis in range(3):
+        rows = np.nonzero(kz == axis)[0]
+        blocks = jnp.asarray(perm[axis])
+        for s in range(0, rows.size, ray_block):
+            r = rows[s : s + ray_block]
+            res = _brute_force_block(
+                blocks, *(jnp.asarray(_pad_rows(a[r], ray_block)) for a in (origins, directions, t_min, t_max))
+            )
+            for o, v in zip(out, res):
+                o[r] = np.asarray(v)[: r.size]
+    return Hit(*(jnp.asarray(o) for o in out))
 
 
 def _pad_rows(a: np.ndarray, rows: int) -> np.ndarray:
@@ -329,20 +415,21 @@ def _pad_rows(a: np.ndarray, rows: int) -> np.ndarray:
 
 @jax.jit
 def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
+    """Rays (n,) sharing one dominant axis against all (already permuted) triangles."""
     n = origins.shape[0]
     tb = tri_blocks.shape[1]
     t_max = jnp.where(jnp.all(directions == 0, axis=-1), -jnp.inf, t_max)
-    ray = shear_ray(directions)
+    ray = shear_ray(origins, directions)
     # Broadcast every ray of the block against every triangle of a chunk: (n * tb).
-    rep = lambda a: jnp.repeat(a, tb, axis=0)
-    ray_r = ShearedRay(kx=rep(ray.kx), ky=rep(ray.ky), kz=rep(ray.kz), shear=rep(ray.shear))
-    o_r, tmin_r, tmax_r = rep(origins), rep(t_min), rep(t_max)
+    rep = lambda a: jnp.repeat(a, tb, axis=0)  # noqa: E731
+    ray_r = ShearedRay(kz=None, origin=rep(ray.origin), shear=rep(ray.shear))
+    tmin_r, tmax_r = rep(t_min), rep(t_max)
 
     def body(carry, xs):
         t, prim, b1, b2 = carry
         chunk, base = xs
         tri = jnp.tile(chunk, (n, 1))
-        hit, th, h1, h2 = intersect_triangles(tri, o_r, ray_r, tmin_r, tmax_r)
+        hit, th, h1, h2 = intersect_triangles(tri, ray_r, tmin_r, tmax_r)
         th = jnp.where(hit, th, jnp.inf).reshape(n, tb)
         j = jnp.argmin(th, axis=1)  # first index among equal minima
         tj = jnp.take_along_axis(th, j[:, None], axis=1)[:, 0]

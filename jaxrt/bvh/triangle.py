@@ -24,6 +24,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 
 
@@ -32,20 +33,37 @@ from jax import lax
 class ShearedRay:
     """Per-ray constants of the watertight test, computed once per ray.
 
-    ``kx, ky, kz`` (n,) int32: the permutation making ``kz`` the dominant axis (with
-    ``kx, ky`` swapped when ``d[kz] < 0`` to keep the winding); ``shear`` (n, 3):
-    ``(d[kx]/d[kz], d[ky]/d[kz], 1/d[kz])``.
+    ``kz`` (n,) int32: the dominant axis of the direction; the ray's frame is the
+    cyclic permutation ``(kx, ky, kz) = (kz + 1, kz + 2, kz) mod 3``.  ``origin``
+    (n, 3): the origin in that order; ``shear`` (n, 3):
+    ``(d[kx] / d[kz], d[ky] / d[kz], 1 / d[kz])``.
+
+    The paper also swaps kx and ky when ``d[kz] < 0`` to keep the winding for
+    back-face culling.  We never cull, and the swap only negates u, v, w and det
+    together, which leaves t and the barycentrics unchanged, so we skip it: then the
+    permutation depends on kz alone and triangles can be stored pre-permuted.
     """
 
-    kx: jax.Array
-    ky: jax.Array
     kz: jax.Array
+    origin: jax.Array
     shear: jax.Array
 
 
-def _pick(v: jax.Array, k: jax.Array) -> jax.Array:
-    """v[..., k] per row with k (n,) in {0,1,2}, as selects (cheaper than a gather)."""
-    return jnp.where(k == 0, v[..., 0], jnp.where(k == 1, v[..., 1], v[..., 2]))
+def materialize(values):
+    """Compute `values` once, as buffers, before any consumer reads them.
+
+    XLA's CPU fusion copies a cheap-looking elementwise producer into every consumer
+    fusion, so the edge functions would be recomputed for each of hit, t, b1 and b2
+    (we measured four copies of the whole test per traversal step).  Operands of a
+    conditional must exist as buffers, so passing the values through an identity
+    `cond` (whose predicate XLA cannot fold) forces one computation.
+    (`lax.optimization_barrier` does not help: the CPU pipeline strips it before
+    fusion.)
+    """
+    leaves = jax.tree_util.tree_leaves(values)
+    first = leaves[0].reshape(-1)[0]
+    keep = (first == first) | (first != first)  # always true, but not a constant
+    return lax.cond(keep, lambda v: v, lambda v: v, values)
 
 
 def _split(x: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -64,43 +82,60 @@ def _cross(a, b, c, d) -> jax.Array:
     return (high + mid) + low
 
 
-def shear_ray(direction: jax.Array) -> ShearedRay:
-    """Precompute the shear of rays with directions (n, 3) (need not be unit)."""
+def permute_axes(v: jax.Array, kz: jax.Array) -> jax.Array:
+    """Reorder the last axis (3) of `v` (n, 3) to (kx, ky, kz) per row."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    return jnp.stack(
+        [jnp.where(kz == 0, y, jnp.where(kz == 1, z, x)), jnp.where(kz == 0, z, jnp.where(kz == 1, x, y)), jnp.where(kz == 0, x, jnp.where(kz == 1, y, z))],
+        axis=-1,
+    )
+
+
+def permuted_triangles(triangles: np.ndarray) -> np.ndarray:
+    """(N, 9) triangles -> (3 N, 9): block ``kz`` holds every vertex with its
+    coordinates in the order (kx, ky, kz), ready for rays whose dominant axis is kz."""
+    t = np.asarray(triangles, np.float32).reshape(-1, 3, 3)
+    blocks = [t[:, :, [(kz + 1) % 3, (kz + 2) % 3, kz]].reshape(-1, 9) for kz in range(3)]
+    return np.ascontiguousarray(np.concatenate(blocks))
+
+
+def shear_ray(origin: jax.Array, direction: jax.Array) -> ShearedRay:
+    """Precompute the shear of rays (n, 3) (directions need not be unit)."""
     a = jnp.abs(direction)
     kz = jnp.where(a[:, 0] >= a[:, 1], jnp.where(a[:, 0] >= a[:, 2], 0, 2), jnp.where(a[:, 1] >= a[:, 2], 1, 2))
     kz = kz.astype(jnp.int32)
-    kx = (kz + 1) % 3
-    ky = (kx + 1) % 3
-    dz = _pick(direction, kz)
-    swap = dz < 0
-    kx, ky = jnp.where(swap, ky, kx), jnp.where(swap, kx, ky)
-    # A zero direction has dz == 0; it hits nothing (T/det below is then not finite).
+    d = permute_axes(direction, kz)
+    dz = d[:, 2]
+    # A zero direction has dz == 0: NaN shear, so T / det is never a valid t.
     safe_dz = jnp.where(dz == 0, 1.0, dz)
-    shear = jnp.stack([_pick(direction, kx) / safe_dz, _pick(direction, ky) / safe_dz, 1.0 / safe_dz], axis=-1)
+    shear = jnp.stack([d[:, 0] / safe_dz, d[:, 1] / safe_dz, 1.0 / safe_dz], axis=-1)
     shear = jnp.where((dz == 0)[:, None], jnp.nan, shear)
-    return ShearedRay(kx=kx, ky=ky, kz=kz, shear=shear)
+    return ShearedRay(kz=kz, origin=permute_axes(origin, kz), shear=shear)
 
 
 def intersect_triangles(
-    tri: jax.Array, origin: jax.Array, ray: ShearedRay, t_min: jax.Array, t_max: jax.Array
+    tri: jax.Array, ray: ShearedRay, t_min: jax.Array, t_max: jax.Array
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
     """Intersect n rays with n triangles (one each).
 
     **Arguments:**
 
-    - `tri`: (n, 9) vertices v0, v1, v2.
-    - `origin`: (n, 3) ray origins; `ray`: their :class:`ShearedRay`.
-    - `t_min`, `t_max`: (n,) the open-closed interval ``t_min <= t < t_max`` accepted.
+    - `tri`: (n, 9) vertices v0, v1, v2, each already in its ray's (kx, ky, kz)
+      order (rows of :func:`permuted_triangles` block ``ray.kz``).
+    - `ray`: the rays' :class:`ShearedRay`.
+    - `t_min`, `t_max`: (n,): hits with ``t_min <= t < t_max`` count.
 
     **Returns:** ``(hit, t, b1, b2)``, each (n,): whether it hits, the ray parameter,
     and the barycentric weights of v1 and v2 (v0's is ``1 - b1 - b2``).
     """
     sx, sy, sz = ray.shear[:, 0], ray.shear[:, 1], ray.shear[:, 2]
+    o = ray.origin
 
     def vertex(i):
-        p = tri[:, 3 * i : 3 * i + 3] - origin
-        pz = _pick(p, ray.kz)
-        return _pick(p, ray.kx) - sx * pz, _pick(p, ray.ky) - sy * pz, sz * pz
+        px = tri[:, 3 * i] - o[:, 0]
+        py = tri[:, 3 * i + 1] - o[:, 1]
+        pz = tri[:, 3 * i + 2] - o[:, 2]
+        return px - sx * pz, py - sy * pz, sz * pz
 
     ax, ay, az = vertex(0)
     bx, by, bz = vertex(1)
@@ -109,9 +144,10 @@ def intersect_triangles(
     u = _cross(scx, sby, scy, sbx)
     v = _cross(sax, scy, say, scx)
     w = _cross(sbx, say, sby, sax)
+    big_t = u * az + v * bz + w * cz
+    u, v, w, big_t = materialize((u, v, w, big_t))
     inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
     det = u + v + w
-    big_t = u * az + v * bz + w * cz
     safe_det = jnp.where(det == 0, 1.0, det)
     t = big_t / safe_det
     hit = inside & (det != 0) & (t >= t_min) & (t < t_max)

@@ -23,7 +23,8 @@ class Interaction:
     unit geometric normal (the winding's, not flipped), ``ns`` (n, 3) unit shading
     normal (``ng`` without vertex normals), ``uv`` (n, 2), ``prim`` and ``material``
     (int32, clamped to 0 where invalid), ``front`` (the ray arrived on the side ``ng``
-    points to), ``t``."""
+    points to), ``t``, and ``magnitude`` (n, 1): the largest vertex coordinate of the
+    hit triangle, which bounds the float32 error of ``p``."""
 
     valid: jax.Array
     p: jax.Array
@@ -34,6 +35,7 @@ class Interaction:
     material: jax.Array
     front: jax.Array
     t: jax.Array
+    magnitude: jax.Array
 
 
 def _normalize(v: jax.Array) -> jax.Array:
@@ -73,6 +75,7 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -
         material=scene.geometry.material[prim],
         front=front,
         t=hit.t,
+        magnitude=jnp.max(jnp.abs(v), axis=(1, 2))[:, None],
     )
 
 
@@ -96,7 +99,12 @@ def background(scene: Scene, spec: SceneSpec, direction: jax.Array) -> jax.Array
 
 
 def spawn_offset(scene: Scene, si: Interaction) -> jax.Array:
-    """Distance (n, 1) to push secondary-ray origins off the surface: scene-relative,
-    since float32 hit points carry error proportional to their magnitude."""
-    mag = jnp.max(jnp.abs(si.p), axis=-1, keepdims=True)
-    return 1e-5 * scene.scale + 2e-6 * mag
+    """Distance (n, 1) to push secondary-ray origins off the surface along the normal.
+
+    A float32 hit point interpolated from a triangle carries an error of a few ulps of
+    the triangle's largest coordinate, and the watertight test's own t has about ten;
+    2^-18 (64 ulps) of that magnitude clears both.  It is deliberately local: an
+    offset scaled by the whole scene's size (a large floor) would lift every ray
+    visibly and bias short-range occlusion.
+    """
+    return 2.0**-18 * jnp.maximum(si.magnitude, jnp.max(jnp.abs(si.p), axis=-1, keepdims=True)) + 1e-30

@@ -1,0 +1,38 @@
+"""Use every CPU core: split the host into one XLA device per core.
+
+The traversal loop runs on one core per XLA device (XLA's own threads barely help
+it), so jaxrt shards ray batches over host devices (see
+:func:`jaxrt.bvh.traverse._over_devices`).  XLA reads the device count once, when
+its CPU backend starts, from ``XLA_FLAGS``; importing jaxrt therefore adds
+``--xla_force_host_platform_device_count=<cores>`` unless the flag is already set or
+``JAXRT_HOST_DEVICES`` says otherwise (``JAXRT_HOST_DEVICES=1`` disables it).  If JAX
+has already started its backend, the flag has no effect and everything still works
+on one device.
+"""
+
+from __future__ import annotations
+
+import os
+
+_FLAG = "--xla_force_host_platform_device_count"
+
+
+def configure_host_devices(count: int | None = None) -> int:
+    """Request `count` host devices (default: ``JAXRT_HOST_DEVICES`` or the number of
+    usable cores, at most 8).  Returns the count requested (1 = left alone)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if _FLAG in flags:
+        return int(flags.split(_FLAG + "=")[1].split()[0])
+    if count is None:
+        env = os.environ.get("JAXRT_HOST_DEVICES")
+        if env:
+            count = int(env)
+        else:
+            try:
+                count = len(os.sched_getaffinity(0))
+            except AttributeError:  # not on Linux
+                count = os.cpu_count() or 1
+            count = min(count, 8)
+    if count > 1:
+        os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={count}".strip()
+    return count

@@ -1,0 +1,303 @@
+"""The ``jaxrt render`` command line: what it writes, and how it refuses bad input.
+
+Everything runs in-process through :func:`jaxrt.cli.main`, except one subprocess test
+of the installed ``jaxrt`` console script.  Bad input must exit with status 2 and one
+line on stderr naming the file, the key path and what was expected, never a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from jaxrt.cli import main
+from jaxrt.image_io import read_exr
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+# A tiny valid scene; every bad scene below is this with one thing broken.  Line
+# numbers matter for the YAML syntax test: `fov` is on line 3.
+BASE = """\
+camera:
+  type: pinhole
+  fov: 40
+  look_at: {origin: [0, 0, 3], target: [0, 0, 0], up: [0, 1, 0]}
+film: {width: 8, height: 8, spp: 2}
+materials:
+  grey: {type: diffuse, reflectance: 0.5}
+shapes:
+  - {type: rectangle, material: grey}
+"""
+RECTANGLE = "  - {type: rectangle, material: grey}\n"
+
+
+def write_scene(tmp_path: Path, text: str = BASE, name: str = "scene.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def mesh_scene(tmp_path: Path, mesh_file: str) -> Path:
+    return write_scene(tmp_path, BASE.replace(RECTANGLE, f"  - {{type: mesh, file: {mesh_file}, material: grey}}\n"))
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    """``main(["render", *argv])`` -> (exit status, stdout, stderr); argparse's
+    SystemExit becomes its status."""
+    try:
+        code = main(["render", *argv])
+    except SystemExit as e:
+        code = e.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_input_error(capsys, argv, *fragments: str) -> str:
+    """Exit status 2, exactly one line on stderr (``jaxrt: error: ...``) that contains
+    every fragment, nothing on stdout, no traceback, no image written."""
+    cwd_before = set(os.listdir("."))
+    code, out, err = run(capsys, *argv, "--quiet")
+    assert "Traceback" not in out + err, err
+    assert code == 2, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    line = lines[0]
+    assert line.startswith("jaxrt: error: "), line
+    for fragment in fragments:
+        assert fragment in line, f"{fragment!r} not in {line!r}"
+    assert set(os.listdir(".")) == cwd_before  # no image left behind
+    return line
+
+
+def assert_usage_error(capsys, argv, *fragments: str) -> str:
+    """An argparse error: status 2, the usage, then one ``error:`` line, no traceback."""
+    code, out, err = run(capsys, *argv, "--quiet")
+    assert "Traceback" not in out + err, err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert lines[0].startswith("usage: jaxrt render"), err
+    errors = [i for i, line in enumerate(lines) if line.startswith("jaxrt render: error: ")]
+    assert errors == [len(lines) - 1], f"the error is not one final line:\n{err}"
+    for fragment in fragments:
+        assert fragment in lines[-1], f"{fragment!r} not in {lines[-1]!r}"
+    return lines[-1]
+
+
+@pytest.fixture(autouse=True)
+def in_tmp_path(tmp_path, monkeypatch):
+    """Run every test from an empty working directory."""
+    work = tmp_path / "cwd"
+    work.mkdir()
+    monkeypatch.chdir(work)
+
+
+# --------------------------------------------------------------------------------------
+# the happy path
+
+
+def test_render_writes_exr_with_metadata(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    out = tmp_path / "image.exr"
+    code, stdout, err = run(capsys, str(scene), "--out", str(out), "--seed", "3", "--quiet")
+    assert code == 0, err
+    assert "Traceback" not in stdout + err
+    assert f"wrote {out}" in err
+    rgb, meta = read_exr(out)
+    assert rgb.shape == (8, 8, 3) and rgb.dtype == np.float32
+    assert np.all(np.isfinite(rgb)) and rgb.max() > 0
+    assert meta["spp"] == 2
+    assert meta["seed"] == 3
+    assert isinstance(meta["render_time_s"], float) and meta["render_time_s"] >= 0
+    assert meta["scene"] == str(scene)
+
+
+def test_render_writes_png(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    out = tmp_path / "image.png"
+    code, _, err = run(capsys, str(scene), "--out", str(out), "--quiet")
+    assert code == 0, err
+    with Image.open(out) as image:
+        assert image.format == "PNG"
+        assert image.size == (8, 8)
+        assert image.mode == "RGB"
+        assert np.asarray(image).max() > 0
+
+
+def test_default_output_is_the_scene_stem_in_the_working_directory(tmp_path, capsys):
+    (tmp_path / "scenes").mkdir()
+    scene = write_scene(tmp_path / "scenes", name="little-room.yaml")
+    code, _, err = run(capsys, str(scene), "--quiet")
+    assert code == 0, err
+    assert os.listdir(".") == ["little-room.exr"]
+    assert not (tmp_path / "scenes" / "little-room.exr").exists()
+    rgb, meta = read_exr("little-room.exr")
+    assert rgb.shape == (8, 8, 3) and meta["spp"] == 2
+
+
+def test_width_height_spp_override_the_film(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    code, _, err = run(
+        capsys, str(scene), "--width", "6", "--height", "4", "--spp", "3", "--out", "o.exr", "--quiet"
+    )
+    assert code == 0, err
+    rgb, meta = read_exr("o.exr")
+    assert rgb.shape == (4, 6, 3)
+    assert meta["spp"] == 3
+    assert "6x4, 3 spp" in err
+
+
+def test_set_overrides_a_scene_key(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    code, _, err = run(capsys, str(scene), "--out", "grey.exr", "--quiet")
+    assert code == 0, err
+    code, _, err = run(capsys, str(scene), "--set", "materials.grey.reflectance=0", "--out", "black.exr", "--quiet")
+    assert code == 0, err
+    grey, _ = read_exr("grey.exr")
+    black, _ = read_exr("black.exr")
+    assert grey.max() > 0
+    np.testing.assert_array_equal(black, 0.0)  # AO of a zero-albedo surface, no environment
+
+
+def test_console_script_renders_the_cornell_box(tmp_path):
+    """The installed entry point, as a user runs it."""
+    script = Path(sys.executable).parent / "jaxrt"
+    assert script.is_file(), f"no console script at {script}; is jaxrt installed (pip install -e .)?"
+    out = tmp_path / "tmp.png"
+    proc = subprocess.run(
+        [str(script), "render", str(SCENES / "cornell-box.yaml"), "--width", "16", "--height", "16",
+         "--spp", "1", "--out", str(out), "--quiet"],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert f"wrote {out}: 16x16, 1 spp" in proc.stderr
+    with Image.open(out) as image:
+        assert image.size == (16, 16)
+        assert np.asarray(image).max() > 0
+
+
+# --------------------------------------------------------------------------------------
+# bad scenes
+
+
+def test_unknown_top_level_key_suggests_the_closest(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE + "shapez: []\n")
+    assert_input_error(
+        capsys, [str(scene)], str(scene), "shapez", "unknown key", "did you mean 'shapes'?", "allowed keys"
+    )
+
+
+def test_unknown_nested_key(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE.replace("  fov: 40\n", "  fov: 40\n  fvo: 3\n"))
+    assert_input_error(capsys, [str(scene)], str(scene), "camera.fvo", "unknown key", "did you mean 'fov'?")
+
+
+def test_string_fov_is_a_type_error(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE.replace("fov: 40", "fov: wide"))
+    assert_input_error(capsys, [str(scene)], str(scene), "camera.fov", "expected a number", "'wide'")
+
+
+def test_yaml_syntax_error_names_the_line(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE.replace("fov: 40", "fov: 40: 41"))
+    assert_input_error(capsys, [str(scene)], str(scene), "line 3", "YAML syntax error")
+
+
+def test_missing_mesh_names_the_mesh_and_the_key(tmp_path, capsys):
+    scene = mesh_scene(tmp_path, "meshes/missing.obj")
+    assert_input_error(
+        capsys, [str(scene)], str(scene), "shapes[0].file", str(tmp_path / "meshes" / "missing.obj"), "does not exist"
+    )
+
+
+@pytest.mark.parametrize(
+    "name, content",
+    [
+        ("noise.obj", bytes(range(256)) * 8),  # binary garbage under a text extension
+        ("words.obj", b"hello world\nthis is not a mesh\nf a b c\n"),
+        ("truncated.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nend_header\n\x00"),
+    ],
+)
+def test_unreadable_mesh_names_the_mesh_and_the_key(tmp_path, capsys, name, content):
+    (tmp_path / name).write_bytes(content)
+    scene = mesh_scene(tmp_path, name)
+    assert_input_error(capsys, [str(scene)], str(scene), "shapes[0].file", str(tmp_path / name))
+
+
+def test_mesh_with_nan_vertices(tmp_path, capsys):
+    (tmp_path / "nan.obj").write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    scene = mesh_scene(tmp_path, "nan.obj")
+    assert_input_error(capsys, [str(scene)], str(scene), "shapes[0].file", str(tmp_path / "nan.obj"), "NaN", "1 vertex")
+
+
+def test_mesh_whose_triangles_are_all_degenerate(tmp_path, capsys):
+    # A collinear triangle and one with a repeated index.
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n")
+    scene = mesh_scene(tmp_path, "flat.obj")
+    assert_input_error(
+        capsys, [str(scene)], str(scene), "shapes[0].file", str(tmp_path / "flat.obj"), "degenerate", "all 2"
+    )
+
+
+def test_empty_shape_list(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE.replace("shapes:\n" + RECTANGLE, "shapes: []\n"))
+    assert_input_error(capsys, [str(scene)], str(scene), "shapes", "no shapes", "at least one")
+
+
+def test_scene_without_shapes_key(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE.replace("shapes:\n" + RECTANGLE, ""))
+    assert_input_error(capsys, [str(scene)], str(scene), "shapes", "missing required key 'shapes'")
+
+
+def test_nonexistent_scene_file(tmp_path, capsys):
+    missing = tmp_path / "nowhere.yaml"
+    assert_input_error(capsys, [str(missing)], str(missing), "does not exist")
+
+
+def test_unknown_material_name(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE.replace("material: grey}", "material: gray}"))
+    assert_input_error(
+        capsys, [str(scene)], str(scene), "shapes[0].material", "unknown material 'gray'", "did you mean 'grey'?"
+    )
+
+
+# --------------------------------------------------------------------------------------
+# bad options
+
+
+def test_set_value_of_the_wrong_type(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert_input_error(capsys, [str(scene), "--set", "camera.fov=abc"], str(scene), "camera.fov", "expected a number")
+
+
+def test_set_path_that_does_not_exist(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert_input_error(
+        capsys, [str(scene), "--set", "shapes[3].material=grey"], str(scene), "shapes[3].material", "does not exist"
+    )
+
+
+def test_set_without_equals_sign(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert_usage_error(capsys, [str(scene), "--set", "camera.fov"], "--set", "expected KEY=VALUE", "'camera.fov'")
+
+
+def test_set_value_that_is_not_yaml(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert_usage_error(capsys, [str(scene), "--set", "camera.fov=[1"], "--set", "camera.fov")
+
+
+def test_unsupported_output_extension(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert_input_error(capsys, [str(scene), "--out", "image.bmp"], "--out", "'.bmp'", ".exr or .png")
+
+
+def test_zero_spp_is_a_usage_error(tmp_path, capsys):
+    scene = write_scene(tmp_path)
+    assert_usage_error(capsys, [str(scene), "--spp", "0"], "--spp", "expected a positive integer, got 0")
