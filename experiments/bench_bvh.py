@@ -7,8 +7,9 @@ a shared, noisy machine (absolute numbers are not).  Embree is used through trim
 ray interface backed by `embreex` (single ray queries, one thread), and through
 embreex directly; both are the yardstick.
 
-`--devices N` splits the CPU into N XLA host devices (the flag must be set before JAX
-starts, so this script sets it itself) and shards the ray batch across them.
+`--devices N` splits the CPU into N XLA host devices (jaxrt's default is one per
+core; the count must be fixed before JAX starts, so this script sets
+JAXRT_HOST_DEVICES itself) and jaxrt shards each ray batch across them.
 
 Writes experiments/out/bench_bvh.json and prints a Markdown table.
 """
@@ -37,10 +38,10 @@ def _args():
 
 
 ARGS = _args() if __name__ == "__main__" else None
-if ARGS is not None and ARGS.devices > 1:
-    os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={ARGS.devices}"
-    )
+if ARGS is not None:
+    # jaxrt shards ray batches over host devices itself; choose how many before JAX
+    # starts (see jaxrt/host_devices.py).
+    os.environ["JAXRT_HOST_DEVICES"] = str(ARGS.devices)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -115,23 +116,6 @@ def embree_closest(mesh, o, d, repeats):
     return t_trimesh, t_raw, occ_scene_t, prim
 
 
-def sharded(fn, devices: int):
-    """Split the ray batch across host devices (the BVH is replicated)."""
-    if devices <= 1:
-        return fn
-    from jax.sharding import PartitionSpec as P
-
-    mesh = jax.make_mesh((devices,), ("rays",), axis_types=(jax.sharding.AxisType.Auto,))
-
-    def run(bvh, o, d):
-        return jax.shard_map(
-            lambda b, oo, dd: fn(b, oo, dd), mesh=mesh, in_specs=(P(), P("rays"), P("rays")), out_specs=P("rays"),
-            check_vma=False,
-        )(bvh, o, d)
-
-    return jax.jit(run)
-
-
 def jaxrt_rays(bvh, o, d, *, devices, repeats, slots=None, steps=None, any_hit=False):
     kw = {}
     if slots:
@@ -142,7 +126,8 @@ def jaxrt_rays(bvh, o, d, *, devices, repeats, slots=None, steps=None, any_hit=F
         fn = lambda b, oo, dd: occluded(b, oo, dd, 0.0, jnp.inf, **kw)  # noqa: E731
     else:
         fn = lambda b, oo, dd: closest_hit(b, oo, dd, 0.0, jnp.inf, **kw).prim  # noqa: E731
-    f = jax.jit(sharded(fn, devices))
+    assert jax.local_device_count() == devices, (jax.local_device_count(), devices)
+    f = jax.jit(fn)
     o, d = jnp.asarray(o), jnp.asarray(d)
     t0 = time.perf_counter()
     compiled = f.lower(bvh, o, d).compile()
@@ -247,7 +232,7 @@ def main():
     print(f"\nmax RSS of the whole benchmark process: {results['max_rss_mb']:.0f} MB")
     out = ROOT / "experiments" / "out"
     out.mkdir(parents=True, exist_ok=True)
-    name = f"bench_bvh_{args.devices}dev{'_quick' if args.quick else ''}.json"
+    name = f"bench_bvh_{args.devices}dev_{n_rays}rays{'_sweep' if args.sweep else ''}.json"
     (out / name).write_text(json.dumps(results, indent=2))
     print(f"wrote {out / name}")
 

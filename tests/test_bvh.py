@@ -171,8 +171,7 @@ def test_ties_are_real_ties(case):
     differ = np.nonzero(prim != rprim)[0][:2000]
     if differ.size == 0:
         return
-    # Each differing ray against only the triangle the BVH chose (padded to one row
-    # per ray by pairing ray i with triangle i of a per-ray list).
+    # Each differing ray against only the triangle the BVH chose (ray i, triangle i).
     own = np.asarray(_pairwise_t(tris[prim[differ]], origins[differ], dirs[differ]))
     np.testing.assert_array_equal(own, np.asarray(ref.t)[differ], err_msg=name)
 
@@ -277,3 +276,22 @@ def test_degenerate_inputs_build():
     # A zero direction hits nothing; a ray behind the triangle misses.
     h = closest_hit(one, jnp.array([[0.2, 0.2, 1.0], [0.2, 0.2, 1.0]]), jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
     assert (np.asarray(h.prim) == -1).all() and np.isinf(np.asarray(h.t)).all()
+
+
+def test_sharding_over_host_devices_changes_nothing():
+    """closest_hit splits batches over host devices (tests run with 2); the result
+    must equal one unsharded traversal, including a batch that needs padding."""
+    from jaxrt.bvh.traverse import _traverse
+
+    assert jax.local_device_count() >= 2, "the suite should run with several host devices"
+    tris = MESHES["sphere"]
+    origins, dirs, _ = _rays(tris, 5001, seed=3)
+    bvh = bvh_from_triangles(tris)
+    o, d = jnp.asarray(origins), jnp.asarray(dirs)
+    sharded = closest_hit(bvh, o, d)
+    t, prim, b1, b2, _ = _traverse(
+        bvh, o, d, jnp.zeros(len(o)), jnp.full(len(o), jnp.inf), any_hit=False, slots=4096, steps_per_refill=4
+    )
+    np.testing.assert_array_equal(np.asarray(sharded.prim), np.asarray(prim))
+    np.testing.assert_array_equal(np.asarray(sharded.t), np.asarray(t))
+    np.testing.assert_array_equal(np.asarray(sharded.b1), np.asarray(b1))

@@ -14,7 +14,8 @@ from PIL import Image
 from jaxrt import image_io
 from jaxrt.errors import JaxrtInputError
 
-DATA = Path("/work/shared/data")
+# The shared data folder sits beside the repository (here and in CI).
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 ENV = DATA / "env"
 REC709_LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
 

@@ -32,8 +32,8 @@ from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
 from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
 
-DEFAULT_SLOTS = 4096
-DEFAULT_STEPS_PER_REFILL = 4
+DEFAULT_SLOTS = 1024
+DEFAULT_STEPS_PER_REFILL = 8
 
 # Slab tests in float32 can reject a box a ray grazes; widening the far distance by
 # a factor 1 + 2 * gamma(3) makes the test conservative (Ize 2013, "Robust BVH Ray Traversal").
