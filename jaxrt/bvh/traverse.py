@@ -318,6 +318,9 @@ def _over_devices(fn, bvh, *rays):
 
 @functools.partial(jax.jit, static_argnums=(5, 6, 7))
 def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_refill):
+    n = origins.shape[0]
+    t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
+    t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
     def run(b, o, d, lo, hi):
         t, prim, b1, b2, _ = _traverse(
             b, o, d, lo, hi, any_hit=any_hit, slots=slots, steps_per_refill=steps_per_refill
@@ -349,10 +352,7 @@ def closest_hit(
     **Returns:** a :class:`Hit`.  Ties at exactly equal t (a ray through a shared
     edge or vertex) go to whichever triangle the walk meets first.
     """
-    n = origins.shape[0]
-    t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
-    t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
-    return _query(bvh, jnp.asarray(origins), jnp.asarray(directions), t_min, t_max, False, slots, steps_per_refill)
+    return _query(bvh, origins, directions, t_min, t_max, False, slots, steps_per_refill)
 
 
 def occluded(
@@ -367,10 +367,7 @@ def occluded(
 ) -> jax.Array:
     """Whether anything is hit with ``t_min <= t < t_max``; (n,) bool.  Stops each ray
     at its first hit, in any order (shadow rays)."""
-    n = origins.shape[0]
-    t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
-    t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
-    return _query(bvh, jnp.asarray(origins), jnp.asarray(directions), t_min, t_max, True, slots, steps_per_refill)
+    return _query(bvh, origins, directions, t_min, t_max, True, slots, steps_per_refill)
 
 
 def brute_force_closest_hit(
