@@ -1,0 +1,294 @@
+"""Choosing which light next event estimation samples, and the pmf MIS needs.
+
+Every light the scene can sample directly is a *slot* of a :class:`LightTable`, in a
+fixed order: the emissive triangles (in triangle order), then the point lights, then
+the directional lights.  Environments (constant, and later image-based) are not in
+the table yet: they arrive with their own sampler.  Only kinds the scene has get
+slots, and the table records each kind's count as static metadata, so a jitted
+integrator can leave out the code for kinds a scene lacks.
+
+The table is built on the host (:func:`build_light_table`, numpy, not jittable) from
+the compiled scene's :class:`~jaxrt.scene.compile.Emitters` and
+:class:`~jaxrt.scene.compile.Geometry`; choosing (:func:`select_light`) and the pmf
+lookups (:func:`light_pmf`, :func:`light_pmf_of_triangle`) are jittable and batched.
+
+Selection strategies (weights before normalisation):
+
+- ``"power"``: proportional to an estimate of each light's emitted power, in
+  luminance (Rec. 709 weights 0.2126, 0.7152, 0.0722 of linear RGB):
+
+  - emissive triangle of radiance L and area A: ``Y(L) * A * pi`` (the Lambertian
+    exitance integral over one hemisphere), doubled when two-sided;
+  - point light of intensity I: ``4 pi * Y(I)``;
+  - directional light of irradiance E: ``Y(E) * pi * r^2`` with r the radius of the
+    scene's bounding sphere (half the diagonal of the triangles' bounding box), the
+    power crossing the disc the scene presents to the light, as pbrt's distant light
+    estimates it.  This overestimates lights that graze a flat scene and is an
+    approximation, not a measured quantity: it only steers the choice, and any
+    choice with positive probability for every emitting light is unbiased.
+
+  A light whose estimate is 0 (black, or a zero-area triangle) is never chosen; if
+  every estimate is 0 the scene emits nothing through these lights and the table
+  falls back to uniform.
+- ``"uniform"``: every slot equally likely.
+
+The table is a snapshot of emitter values at build time: an optimisation that
+changes emission keeps an unbiased (if less efficient) table until it is rebuilt, as
+long as no light that was black at build time starts emitting.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int
+
+from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, discrete_pmf, sample_discrete
+
+__all__ = [
+    "AREA",
+    "POINT",
+    "DIRECTIONAL",
+    "LIGHT_KIND_NAMES",
+    "REC709_LUMINANCE",
+    "STRATEGIES",
+    "LightTable",
+    "luminance",
+    "light_power",
+    "build_light_table",
+    "select_light",
+    "light_pmf",
+    "light_pmf_of_triangle",
+]
+
+# Kind codes of a slot (int32).  3 is kept for environments.
+AREA = 0
+POINT = 1
+DIRECTIONAL = 2
+LIGHT_KIND_NAMES = ("area", "point", "directional")
+
+REC709_LUMINANCE = (0.2126, 0.7152, 0.0722)
+STRATEGIES = ("power", "uniform")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class LightTable:
+    """The lights NEE can choose from, with their selection probabilities.
+
+    **Fields:**
+
+    - `kind`: (L,) int32 kind code of each slot (:data:`AREA`, :data:`POINT`,
+      :data:`DIRECTIONAL`).
+    - `index`: (L,) int32 index of the light within its kind: the triangle index for
+      an area slot, the row of ``point_*`` / ``directional_*`` arrays otherwise.
+    - `dist`: the selection distribution over slots (``dist.pmf`` (L,) sums to 1).
+    - `area_slot_of_triangle`: (N,) int32 slot of each triangle, -1 for triangles that
+      are not in the table (non-emissive or zero-area).
+    - `n_area`, `n_point`, `n_directional`: static slot counts per kind; slots are
+      ordered area, point, directional, so a kind's slots are a contiguous range.
+    - `strategy`: static name of the strategy the table was built with.
+    """
+
+    kind: Int[Array, " L"]
+    index: Int[Array, " L"]
+    dist: DiscreteDistribution | None
+    area_slot_of_triangle: Int[Array, " N"]
+    n_area: int = dataclasses.field(metadata=dict(static=True))
+    n_point: int = dataclasses.field(metadata=dict(static=True))
+    n_directional: int = dataclasses.field(metadata=dict(static=True))
+    strategy: str = dataclasses.field(metadata=dict(static=True))
+
+    @property
+    def size(self) -> int:
+        """Number of slots L (static); 0 when the scene has no NEE-able lights."""
+        return self.n_area + self.n_point + self.n_directional
+
+    @property
+    def pmf(self) -> Float[Array, " L"]:
+        """(L,) selection probability of every slot."""
+        if self.dist is None:
+            return jnp.zeros((0,), jnp.float32)
+        return self.dist.pmf
+
+
+def luminance(rgb: Float[ArrayLike, "... 3"]) -> Float[Array, "..."]:
+    """Rec. 709 / sRGB-primaries luminance of linear RGB (works on numpy and jnp).
+
+    **Arguments:**
+
+    - `rgb`: (..., 3) linear RGB.
+
+    **Returns:** (...) ``0.2126 r + 0.7152 g + 0.0722 b``.
+    """
+    w = np.asarray(REC709_LUMINANCE, np.float32)
+    if isinstance(rgb, np.ndarray):
+        return rgb @ w.astype(rgb.dtype)
+    rgb = jnp.asarray(rgb, jnp.float32)
+    return rgb @ jnp.asarray(w)
+
+
+def _triangle_areas(vertices: np.ndarray) -> np.ndarray:
+    c = np.cross(vertices[:, 1] - vertices[:, 0], vertices[:, 2] - vertices[:, 0])
+    return 0.5 * np.linalg.norm(c, axis=-1)
+
+
+def _scene_radius(vertices: np.ndarray) -> float:
+    flat = vertices.reshape(-1, 3)
+    return 0.5 * float(np.linalg.norm(flat.max(0) - flat.min(0)))
+
+
+def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Host-side power estimates of every light NEE can sample (see the module docstring).
+
+    **Arguments:**
+
+    - `emitters`: the compiled scene's ``Emitters``.
+    - `geometry`: the compiled scene's ``Geometry`` (triangle areas, scene extent).
+    - `scene_radius`: radius for directional lights; default half the diagonal of the
+      triangles' bounding box.
+
+    **Returns:** ``{kind name: (indices, power)}`` for the kinds present: (k,) int64
+    indices within the kind and (k,) float64 power estimates in luminance watts.
+    Area entries are only the emissive, non-degenerate triangles.
+    """
+    vertices = np.asarray(geometry.vertices, np.float64)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    if emitters.area_radiance is not None:
+        radiance = np.asarray(emitters.area_radiance, np.float64)
+        areas = _triangle_areas(vertices)
+        emissive = np.flatnonzero(np.any(radiance > 0, axis=-1) & (areas > 0))
+        if emissive.size:
+            sides = np.where(np.asarray(emitters.area_two_sided, bool), 2.0, 1.0)
+            power = np.maximum(luminance(radiance), 0) * areas * math.pi * sides
+            out["area"] = (emissive, power[emissive])
+    if emitters.point_intensity is not None:
+        intensity = np.asarray(emitters.point_intensity, np.float64)
+        out["point"] = (np.arange(len(intensity)), 4 * math.pi * np.maximum(luminance(intensity), 0))
+    if emitters.directional_irradiance is not None:
+        irradiance = np.asarray(emitters.directional_irradiance, np.float64)
+        r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
+        out["directional"] = (np.arange(len(irradiance)), math.pi * r * r * np.maximum(luminance(irradiance), 0))
+    return out
+
+
+def build_light_table(
+    emitters,
+    geometry,
+    strategy: Literal["power", "uniform"] = "power",
+    *,
+    scene_radius: float | None = None,
+) -> LightTable:
+    """Build the light-selection table of a scene (host side, not jittable).
+
+    **Arguments:**
+
+    - `emitters`: the compiled scene's ``Emitters`` (``scene.emitters``).
+    - `geometry`: the compiled scene's ``Geometry`` (``scene.geometry``).
+    - `strategy`: ``"power"`` (proportional to estimated power) or ``"uniform"``.
+    - `scene_radius`: override of the bounding-sphere radius used for directional
+      lights' power.
+
+    **Returns:** the :class:`LightTable`.  A scene without area, point or directional
+    lights gets an empty table (``size == 0``, ``dist is None``); check ``size``
+    statically before selecting.
+
+    **Raises:** ``ValueError`` for an unknown strategy.
+    """
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown light selection strategy {strategy!r}; expected one of {STRATEGIES}")
+    n_triangles = int(np.shape(geometry.vertices)[0])
+    powers = light_power(emitters, geometry, scene_radius)
+    kinds, indices, weights = [], [], []
+    counts = {}
+    for code, name in enumerate(LIGHT_KIND_NAMES):
+        idx, power = powers.get(name, (np.zeros(0, np.int64), np.zeros(0)))
+        counts[name] = len(idx)
+        kinds.append(np.full(len(idx), code, np.int32))
+        indices.append(idx.astype(np.int32))
+        weights.append(power)
+    kind = np.concatenate(kinds)
+    index = np.concatenate(indices)
+    w = np.concatenate(weights)
+
+    slot_of_triangle = np.full(n_triangles, -1, np.int32)
+    slot_of_triangle[index[kind == AREA]] = np.flatnonzero(kind == AREA).astype(np.int32)
+
+    dist = None
+    if kind.size:
+        if strategy == "uniform" or not w.sum() > 0:
+            w = np.ones_like(w)
+        dist = build_discrete(w)
+    return LightTable(
+        kind=jnp.asarray(kind, jnp.int32),
+        index=jnp.asarray(index, jnp.int32),
+        dist=dist,
+        area_slot_of_triangle=jnp.asarray(slot_of_triangle, jnp.int32),
+        n_area=counts["area"],
+        n_point=counts["point"],
+        n_directional=counts["directional"],
+        strategy=strategy,
+    )
+
+
+def select_light(
+    table: LightTable, u: Float[ArrayLike, " n"]
+) -> tuple[Int[Array, " n"], Float[Array, " n"], Float[Array, " n"]]:
+    """Choose a light slot per sample.
+
+    **Arguments:**
+
+    - `table`: a non-empty :class:`LightTable`.
+    - `u`: (n,) uniform samples in [0, 1).
+
+    **Returns:** ``(slot, pmf, u_reused)``: (n,) int32 slots (look up
+    ``table.kind[slot]`` and ``table.index[slot]``), (n,) their selection
+    probabilities, and (n,) the remainder of `u`, uniform on [0, 1) given the choice
+    (see :mod:`jaxrt.sampling.discrete`).
+
+    **Raises:** ``ValueError`` (at trace time) for an empty table.
+    """
+    if table.dist is None:
+        raise ValueError("the light table is empty (the scene has no area, point or directional lights)")
+    return sample_discrete(table.dist, u)
+
+
+def light_pmf(table: LightTable, slot: Int[ArrayLike, "..."]) -> Float[Array, "..."]:
+    """Selection probability of slots, 0 for slot -1 (or any slot outside the table).
+
+    **Arguments:**
+
+    - `table`: the :class:`LightTable`.
+    - `slot`: (...) int slots.
+
+    **Returns:** (...) float32 probabilities.
+    """
+    slot = jnp.asarray(slot)
+    if table.dist is None:
+        return jnp.zeros(slot.shape, jnp.float32)
+    return discrete_pmf(table.dist, slot)
+
+
+def light_pmf_of_triangle(table: LightTable, triangle: Int[ArrayLike, "..."]) -> Float[Array, "..."]:
+    """Probability that NEE would have chosen the triangle a BSDF-sampled ray hit.
+
+    This is the selection factor of the light-sampling pdf in MIS; multiply it by the
+    area pdf converted to solid angle.
+
+    **Arguments:**
+
+    - `table`: the :class:`LightTable`.
+    - `triangle`: (...) int triangle indices in ``[0, N)`` (a miss's -1 gives 0).
+
+    **Returns:** (...) float32 probabilities (0 for non-emissive triangles).
+    """
+    triangle = jnp.asarray(triangle)
+    n = table.area_slot_of_triangle.shape[0]
+    valid = (triangle >= 0) & (triangle < n)
+    slot = jnp.where(valid, table.area_slot_of_triangle[jnp.clip(triangle, 0, n - 1)], -1)
+    return light_pmf(table, slot)
