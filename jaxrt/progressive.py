@@ -36,6 +36,7 @@ class RenderResult:
       wall time of the sample passes only.
     - `rays_traced`: camera, shadow and bounce rays, all passes.
     - `interrupted`: True if stopped early (Ctrl-C); the image holds the passes done.
+    - `rr_terminated`: paths ended by Russian roulette (path integrator), all passes.
     """
 
     image: np.ndarray
@@ -46,6 +47,7 @@ class RenderResult:
     render_seconds: float
     rays_traced: int
     interrupted: bool = False
+    rr_terminated: int = 0
 
     @property
     def variance(self) -> np.ndarray:
@@ -62,6 +64,7 @@ class RenderResult:
             "render_time_s": round(self.render_seconds, 6),
             "compile_time_s": round(self.compile_seconds, 6),
             "rays_traced": str(self.rays_traced),
+            "rr_terminated": str(self.rr_terminated),
         }
 
 
@@ -72,8 +75,8 @@ def _sample_pass(scene: Scene, spec: SceneSpec, key, sample, total, total_sq):
     film_xy = jnp.stack([(pixels % w).astype(jnp.float32), (pixels // w).astype(jnp.float32)], axis=-1) + u_film
     u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.camera.kind == "thinlens" else None
     origins, directions, t_min = generate_rays(scene.camera, spec.camera, film_xy, u_lens)
-    radiance, rays = INTEGRATORS[spec.integrator](scene, spec, key, sample, pixels, origins, directions, t_min)
-    return total + radiance, total_sq + radiance * radiance, rays
+    radiance, counters = INTEGRATORS[spec.integrator](scene, spec, key, sample, pixels, origins, directions, t_min)
+    return total + radiance, total_sq + radiance * radiance, counters
 
 
 _jitted_pass = jax.jit(_sample_pass, static_argnums=1, donate_argnums=(4, 5))
@@ -138,12 +141,13 @@ def render(
         from tqdm import tqdm
 
         bar = tqdm(total=spp, unit="spp", desc="render", dynamic_ncols=True, leave=True)
-    rays, done, interrupted = 0, 0, False
+    rays, rr_terminated, done, interrupted = 0, 0, 0, False
     start = time.perf_counter()
     try:
         for sample in range(spp):
-            total, total_sq, pass_rays = run(scene.scene, key, jnp.int32(sample), total, total_sq)
-            rays += int(pass_rays)  # also waits for the pass, so timing and progress are honest
+            total, total_sq, counters = run(scene.scene, key, jnp.int32(sample), total, total_sq)
+            rays += int(counters["rays"])  # also waits for the pass, so timing and progress are honest
+            rr_terminated += int(counters.get("rr_terminated", 0))
             done += 1
             if bar is not None:
                 elapsed = max(time.perf_counter() - start, 1e-9)
@@ -169,6 +173,7 @@ def render(
         render_seconds=render_seconds,
         rays_traced=rays,
         interrupted=interrupted,
+        rr_terminated=rr_terminated,
     )
 
 

@@ -22,7 +22,7 @@ from jaxrt.scene.compile import Scene, SceneSpec
 
 
 def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
-    """**Returns:** ``(L (n, 3), rays_traced ())``."""
+    """**Returns:** ``(L (n, 3), {"rays": rays traced ()})``."""
     hit = closest_hit(scene.bvh, origins, directions, t_min)
     si = interaction(scene, spec, hit, directions)
     # Ambient occlusion treats every surface as two-sided: look from the ray's side.
@@ -38,7 +38,7 @@ def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, dir
     surface = emitted(scene, spec, si) + a * (~blocked)[:, None]
     radiance = jnp.where(si.valid[:, None], surface, background(scene, spec, directions))
     rays = origins.shape[0] + jnp.sum(si.valid)
-    return radiance, rays
+    return radiance, {"rays": rays}
 
 
 def normals_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
@@ -46,4 +46,4 @@ def normals_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins
     hit = closest_hit(scene.bvh, origins, directions, t_min)
     si = interaction(scene, spec, hit, directions)
     radiance = jnp.where(si.valid[:, None], 0.5 * (si.ns + 1.0), 0.0)
-    return radiance, jnp.asarray(origins.shape[0])
+    return radiance, {"rays": jnp.asarray(origins.shape[0])}

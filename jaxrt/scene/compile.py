@@ -40,6 +40,7 @@ class SceneSpec:
     has_uvs: bool
     camera: CameraSpec
     integrator: str
+    max_depth: int = 0  # path segments (path integrator; a static loop bound)
 
     @property
     def width(self) -> int:
@@ -98,6 +99,7 @@ class Scene:
     camera: CameraParams
     integrator: dict
     scale: jax.Array  # () the scene's bounding-box diagonal, for ray offsets
+    lights: object = None  # jaxrt.lights.LightTable for the path integrator, else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,9 +153,7 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
     camera, camera_spec = camera_from_desc(desc.camera, desc.film)
     lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
     bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
-    integrator = {
-        k: jnp.asarray(v, jnp.float32) for k, v in desc.integrator.params.items() if isinstance(v, (int, float))
-    }
+    integrator, lights, max_depth = _integrator_arrays(desc)
     scene = Scene(
         bvh=bvh,
         geometry=Geometry(
@@ -169,6 +169,18 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
         integrator=integrator,
         scale=jnp.asarray(float(np.linalg.norm(hi - lo)) or 1.0, jnp.float32),
     )
+    if desc.integrator.kind == "path":
+        from jaxrt.integrators.bsdf_dispatch import check_supported
+        from jaxrt.lights import build_light_table
+
+        if "plastic" in kinds:
+            raise SceneError(
+                "the path integrator has no plastic BSDF yet; use ao/normals or another material",
+                file=desc.file or None,
+                key="materials",
+            )
+        lights = build_light_table(scene.emitters, scene.geometry, desc.integrator.params["light_selection"])
+        scene = dataclasses.replace(scene, lights=lights)
     spec = SceneSpec(
         material_kinds=kinds,
         emitter_kinds=tuple(k for k, _ in counts),
@@ -180,8 +192,30 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
         has_uvs=has_uvs,
         camera=camera_spec,
         integrator=desc.integrator.kind,
+        max_depth=max_depth,
     )
+    if desc.integrator.kind == "path":
+        check_supported(spec)
     return CompiledScene(scene=scene, spec=spec, description=desc, build_seconds=time.perf_counter() - start)
+
+
+def _integrator_arrays(desc: SceneDescription) -> tuple[dict, None, int]:
+    """The integrator's sweepable parameters as arrays (strategies as integer codes,
+    so changing one does not recompile) and its static loop bound."""
+    params = desc.integrator.params
+    if desc.integrator.kind != "path":
+        arrays = {k: jnp.asarray(v, jnp.float32) for k, v in params.items() if isinstance(v, (int, float))}
+        return arrays, None, 0
+    from jaxrt.integrators.strategies import MIS_MODES, RR_MODES
+
+    arrays = {
+        "mis": jnp.asarray(MIS_MODES.index(params["mis"]), jnp.int32),
+        "mis_beta": jnp.asarray(params["mis_beta"], jnp.float32),
+        "rr": jnp.asarray(RR_MODES.index(params["rr"]), jnp.int32),
+        "rr_p": jnp.asarray(params["rr_p"], jnp.float32),
+        "rr_depth": jnp.asarray(params["rr_depth"], jnp.int32),
+    }
+    return arrays, None, int(params["max_depth"])
 
 
 def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, int], ...]]:

@@ -18,7 +18,7 @@ import numpy as np
 
 MATERIAL_KINDS = ("diffuse", "conductor", "dielectric", "plastic")
 EMITTER_KINDS = ("area", "point", "directional", "constant")
-INTEGRATOR_KINDS = ("ao", "normals")
+INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,7 +111,7 @@ class MeshDesc:
 
 @dataclasses.dataclass(frozen=True)
 class IntegratorDesc:
-    kind: str  # one of INTEGRATOR_KINDS for now; "path" arrives with the path tracer
+    kind: str  # one of INTEGRATOR_KINDS
     params: dict[str, Any]
 
 

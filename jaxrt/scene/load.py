@@ -30,6 +30,7 @@ from jaxrt.scene.description import (
     CameraDesc,
     EmitterDesc,
     FilmDesc,
+    INTEGRATOR_KINDS,
     IntegratorDesc,
     MaterialDesc,
     MeshDesc,
@@ -156,7 +157,7 @@ def _film(ctx: _Ctx, v: Any) -> FilmDesc:
 def _integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
     if not isinstance(v, Mapping):
         raise ctx.error("integrator", f"expected a mapping, got {_describe(v)}")
-    kind = _choice(ctx, v.get("type", "ao"), "integrator.type", ("ao", "normals"))
+    kind = _choice(ctx, v.get("type", "ao"), "integrator.type", INTEGRATOR_KINDS)
     if kind == "ao":
         v = _mapping(ctx, v, "integrator", ("type", "distance"))
         distance = _number(
@@ -168,6 +169,26 @@ def _integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
             allow_inf=True,
         )
         return IntegratorDesc("ao", {"distance": distance})
+    if kind == "path":
+        from jaxrt.integrators.strategies import MIS_MODES, RR_MODES, SELECTION_MODES
+
+        v = _mapping(
+            ctx, v, "integrator", ("type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection")
+        )
+        return IntegratorDesc(
+            "path",
+            {
+                "max_depth": _int(ctx, v.get("max_depth", 8), "integrator.max_depth", lo=1, hi=1024),
+                "mis": _choice(ctx, v.get("mis", "power"), "integrator.mis", MIS_MODES),
+                "mis_beta": _number(ctx, v.get("mis_beta", 2.0), "integrator.mis_beta", lo=0.0, lo_open=True),
+                "rr": _choice(ctx, v.get("rr", "mitsuba"), "integrator.rr", RR_MODES),
+                "rr_p": _number(ctx, v.get("rr_p", 0.5), "integrator.rr_p", lo=0.0, lo_open=True, hi=1.0),
+                "rr_depth": _int(ctx, v.get("rr_depth", 5), "integrator.rr_depth", lo=1),
+                "light_selection": _choice(
+                    ctx, v.get("light_selection", "power"), "integrator.light_selection", SELECTION_MODES
+                ),
+            },
+        )
     _mapping(ctx, v, "integrator", ("type",))
     return IntegratorDesc("normals", {})
 

@@ -1,0 +1,40 @@
+"""BSDFs in the local shading frame: pure, batched, jittable, differentiable.
+
+Each material kind is a module with ``eval(params, wi, wo)``, ``pdf(params, wi, wo)``
+and ``sample(params, wi, u_lobe, u) -> BSDFSample``; the conventions they share
+(radiance transport, delta lobes, failed samples, gradients) are documented in
+:mod:`jaxrt.bsdfs.bsdf_sample`.  :data:`BY_KIND` maps the material table's kinds to
+their modules.
+
+- :mod:`~jaxrt.bsdfs.fresnel`: dielectric and conductor Fresnel reflectance.
+- :mod:`~jaxrt.bsdfs.microfacet`: GGX D, Smith G1 / G, visible-normal sampling.
+- :mod:`~jaxrt.bsdfs.diffuse`: Lambertian.
+- :mod:`~jaxrt.bsdfs.conductor`: the ``conductor`` kind, dispatching per row to
+  :mod:`~jaxrt.bsdfs.smooth_conductor` (mirror) or :mod:`~jaxrt.bsdfs.rough_conductor` (GGX).
+- :mod:`~jaxrt.bsdfs.dielectric`: smooth glass (reflection / refraction / TIR).
+"""
+
+from jaxrt.bsdfs import (
+    conductor,
+    dielectric,
+    diffuse,
+    fresnel,
+    microfacet,
+    rough_conductor,
+    smooth_conductor,
+)
+from jaxrt.bsdfs.bsdf_sample import BSDFSample
+
+BY_KIND = {"diffuse": diffuse, "conductor": conductor, "dielectric": dielectric}
+
+__all__ = [
+    "BSDFSample",
+    "BY_KIND",
+    "conductor",
+    "dielectric",
+    "diffuse",
+    "fresnel",
+    "microfacet",
+    "rough_conductor",
+    "smooth_conductor",
+]

@@ -1,0 +1,109 @@
+"""Estimator strategies of the path tracer, selectable per render: MIS weighting and
+Russian-roulette survival.
+
+Each strategy is a small pure function of pdfs or path state, chosen by an integer
+code that lives in the scene's integrator arrays, not in the program: an experiment
+comparing six MIS heuristics or sweeping a survival probability compiles once.
+
+MIS (the lecture's "MIS revisited" slides; Veach 1997 ch. 9).  Two techniques can
+produce a path that ends on an area light: next event estimation (density ``p_nee``,
+light selection included, per solid angle) and BSDF sampling (``p_bsdf``).  Each
+technique's contribution is multiplied by its weight, and for every path the weights
+of the techniques that can produce it sum to one:
+
+- ``bsdf``: BSDF sampling only (NEE weight 0);
+- ``nee``: NEE only (BSDF-sampled hits on lights weight 0);
+- ``uniform``: 1/2 each (1 for a technique whose partner cannot produce the path);
+- ``balance``: ``p_a / (p_a + p_b)``;
+- ``power``: ``p_a^beta / (p_a^beta + p_b^beta)`` (beta = ``mis_beta``, default 2);
+- ``max``: 1 for the technique with the larger density, 0 for the other (NEE wins
+  exact ties, so exactly one technique counts).
+
+Paths only one technique can produce always get weight 1 from it, under every mode
+(so every mode is unbiased): emission reached through a delta BSDF lobe (NEE cannot
+sample it), escaped rays that see the environment (not sampled by NEE yet), and
+point or directional lights (BSDF sampling cannot hit them; so ``bsdf`` means "BSDF
+sampling wherever NEE has a partner").
+
+Russian roulette, applied to indirect light only, after NEE at a vertex has been
+added (a terminated path keeps it), at vertices whose path has at least
+``rr_depth`` segments.  A surviving path is divided by its survival probability q:
+
+- ``off``: q = 1;
+- ``fixed``: q = ``rr_p``;
+- ``albedo``: the lecture's first rule, ``clamp((r + g + b) / 3 of the vertex albedo, 0.1, 0.9)``;
+- ``throughput``: the lecture's "better" rule, ``clamp(max(r, g, b) of the throughput, 0, 1)``;
+- ``pbrt``: pbrt-v4's, ``min(1, max(throughput * eta_scale))`` (pbrt terminates with
+  probability ``1 - max(...)`` when that maximum is below 1);
+- ``mitsuba``: Mitsuba 3's, ``min(max(throughput) * eta_scale, 0.95)``.
+
+``eta_scale`` is the product of the squared relative IORs of the refractions so far,
+which cancels the radiance scaling a refraction puts in the throughput.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
+RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
+SELECTION_MODES = ("power", "uniform")
+
+
+def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax.Array, this_is_nee: bool) -> jax.Array:
+    """Weight of a sample drawn by one technique (density `p_this`) against the other
+    (density `p_other` of the same path), for the heuristic with code `mode`.
+
+    Densities must be detached (MIS weights carry no gradient).  A zero `p_other`
+    means the other technique cannot produce the path: weight 1.
+    """
+    p_this = jax.lax.stop_gradient(p_this)
+    p_other = jax.lax.stop_gradient(p_other)
+    alone = p_other <= 0
+    # Double where: 0/0 cannot arise in the selected branch, and gradients stay finite.
+    total = p_this + p_other
+    balance = p_this / jnp.where(total > 0, total, 1.0)
+    pt = jnp.power(jnp.maximum(p_this, 0.0), beta)
+    po = jnp.power(jnp.maximum(p_other, 0.0), beta)
+    power = pt / jnp.where(pt + po > 0, pt + po, 1.0)
+    wins = p_this >= p_other if this_is_nee else p_this > p_other
+    by_mode = jnp.stack(
+        [
+            jnp.full_like(p_this, 0.0 if this_is_nee else 1.0),  # bsdf only
+            jnp.full_like(p_this, 1.0 if this_is_nee else 0.0),  # nee only
+            jnp.full_like(p_this, 0.5),  # uniform
+            balance,
+            power,
+            wins.astype(p_this.dtype),  # max
+        ]
+    )
+    w = jnp.take(by_mode, mode, axis=0)
+    # A path only this technique can produce gets weight 1 under every mode, so
+    # every mode is unbiased (``bsdf`` still uses NEE for point lights, which BSDF
+    # sampling can never hit).
+    return jnp.where(alone, 1.0, w)
+
+
+def survival_probability(
+    mode: jax.Array, fixed_p: jax.Array, throughput: jax.Array, albedo: jax.Array, eta_scale: jax.Array
+) -> jax.Array:
+    """Survival probability q (n,) of each path under the RR policy with code `mode`.
+
+    `throughput` (n, 3) after the BSDF sample at this vertex, `albedo` (n, 3) of the
+    vertex, `eta_scale` (n,).  Detached: RR decisions carry no gradient.
+    """
+    throughput = jax.lax.stop_gradient(throughput)
+    albedo = jax.lax.stop_gradient(albedo)
+    t_max = jnp.max(throughput, axis=-1)
+    by_mode = jnp.stack(
+        [
+            jnp.ones_like(t_max),
+            jnp.broadcast_to(fixed_p, t_max.shape),
+            jnp.clip(jnp.mean(albedo, axis=-1), 0.1, 0.9),
+            jnp.clip(t_max, 0.0, 1.0),
+            jnp.minimum(1.0, t_max * eta_scale),
+            jnp.minimum(t_max * eta_scale, 0.95),
+        ]
+    )
+    return jnp.take(by_mode, mode, axis=0)
