@@ -1,0 +1,190 @@
+"""The path tracer against analytic answers, for every MIS heuristic x RR policy.
+
+- A convex diffuse object of albedo a under a constant environment of radiance 1
+  renders to a (it never sees itself), and to 1 when a = 1.
+- The inside of a closed diffuse enclosure (a cube) of albedo a with uniform emission Le renders
+  to Le / (1 - a): every bounce counts, so bias in Russian roulette, in depth
+  handling or in MIS (a double-counted or dropped technique) shows.
+
+Tolerances come from the render's own variance estimate (per-pixel second moments),
+at 4.5 standard errors: with 36 combinations per scene a false alarm stays below ~1e-4.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+import jaxrt
+from jaxrt.integrators import strategies
+from jaxrt.integrators.strategies import MIS_MODES, RR_MODES
+
+Z = 4.5
+COMBOS = list(itertools.product(MIS_MODES, RR_MODES))
+
+
+def _integrator(mis, rr, **extra):
+    return {"type": "path", "mis": mis, "rr": rr, "rr_depth": 1, "rr_p": 0.6, **extra}
+
+
+def _convex(albedo, mis="power", rr="off"):
+    return {
+        "camera": {"fov": 20, "look_at": {"origin": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0]}},
+        "film": {"width": 12, "height": 12, "spp": 16},
+        "integrator": _integrator(mis, rr, max_depth=6),
+        "materials": {"m": {"type": "diffuse", "reflectance": albedo}},
+        # A cube: convex, with flat faces whose shading normals are the geometric ones
+        # (a tessellated sphere's smooth normals would send some cosine-sampled
+        # directions back into the surface, which no longer matches the analytic case).
+        "shapes": [{"type": "cube", "material": "m", "transform": [{"rotate": {"axis": [0, 1, 0], "angle": 30}}]}],
+        "emitters": [{"type": "constant", "radiance": 1}],
+    }
+
+
+def _enclosure(albedo, le, mis="power", rr="off", max_depth=24):
+    return {
+        "camera": {"fov": 90, "look_at": {"origin": [0, 0, 0], "target": [0, 0, 1], "up": [0, 1, 0]}},
+        "film": {"width": 12, "height": 12, "spp": 16},
+        "integrator": _integrator(mis, rr, max_depth=max_depth),
+        "materials": {"m": {"type": "diffuse", "reflectance": albedo}},
+        # Any closed enclosure works (L = Le + a L everywhere); a cube keeps shading
+        # normals equal to geometric ones.
+        "shapes": [
+            {
+                "type": "cube",
+                "material": "m",
+                "flip_normals": True,  # face inwards: the camera and the light are inside
+                "emitter": {"type": "area", "radiance": le},
+                "transform": [{"rotate": {"axis": [1, 1, 0], "angle": 20}}],
+            }
+        ],
+    }
+
+
+def _mean_and_se(result):
+    """Image mean and its standard error (pixels independent)."""
+    n = result.image.shape[0] * result.image.shape[1]
+    mean = result.image.mean(axis=(0, 1))
+    se = np.sqrt(result.variance.sum(axis=(0, 1))) / n
+    return mean, se
+
+
+@pytest.mark.parametrize("albedo", [0.3, 1.0])
+def test_convex_diffuse_object_under_constant_sky_renders_its_albedo(albedo):
+    for mis, rr in COMBOS:
+        r = jaxrt.render(jaxrt.load_scene(_convex(albedo, mis, rr)), seed=1, progress=False)
+        mean, se = _mean_and_se(r)
+        assert np.all(np.isfinite(r.image))
+        assert np.all(np.abs(mean - albedo) <= Z * se + 2e-6), (mis, rr, mean, se)
+        if rr == "off":
+            # Without roulette every path is one cosine-sampled bounce into the sky:
+            # the estimate is exact, sample by sample.
+            np.testing.assert_allclose(r.image, albedo, rtol=2e-6)
+
+
+def test_enclosure_renders_le_over_one_minus_albedo_for_every_mis_and_rr():
+    albedo, le = 0.5, 1.0
+    expected = le / (1 - albedo) * (1 - albedo**24)
+    failures = []
+    for mis, rr in COMBOS:
+        r = jaxrt.render(jaxrt.load_scene(_enclosure(albedo, le, mis, rr)), seed=2, progress=False)
+        mean, se = _mean_and_se(r)
+        assert np.all(np.isfinite(r.image)), (mis, rr)
+        assert np.all(se > 0), (mis, rr)
+        if np.any(np.abs(mean - expected) > Z * se):
+            failures.append((mis, rr, mean.round(4).tolist(), se.round(4).tolist()))
+        if rr != "off" and mis == "power":
+            assert r.rr_terminated > 0, rr
+    assert not failures, f"expected {expected:.4f}: {failures}"
+
+
+def test_depth_limit_truncates_the_series():
+    """With max_depth D only paths of up to D segments count: Le (1 - a^(D-1)) / (1 - a)
+    seen from inside (the camera segment plus D - 1 bounces of emission)."""
+    albedo, le = 0.5, 1.0
+    for depth in (1, 2, 3):
+        r = jaxrt.render(jaxrt.load_scene(_enclosure(albedo, le, "balance", "off", depth)), seed=3, progress=False)
+        mean, se = _mean_and_se(r)
+        expected = le * (1 - albedo**depth) / (1 - albedo)
+        if depth == 1:
+            np.testing.assert_allclose(r.image, le, rtol=1e-6)  # emitters seen directly only
+        assert np.all(np.abs(mean - expected) <= Z * se + 1e-6), (depth, mean, expected, se)
+
+
+def test_double_counting_is_detected(monkeypatch):
+    """If both techniques kept weight 1 (NEE and BSDF sampling both counting light
+    paths), the enclosure's mean would be far above Le / (1 - a): the analytic test
+    above would catch it."""
+    albedo, le = 0.5, 1.0
+    expected = le / (1 - albedo) * (1 - albedo**24)
+    import jaxrt.integrators.path as path_module
+
+    monkeypatch.setattr(path_module, "mis_weight", lambda mode, beta, p, q, nee: p * 0 + 1.0)
+    # A different function must be traced: drop the cached programs (ours and JAX's)
+    # before and after, so no other test sees the broken weights.
+    import jax
+
+    from jaxrt import progressive
+
+    monkeypatch.setattr(progressive, "_compiled", {})
+    jax.clear_caches()
+    try:
+        r = jaxrt.render(jaxrt.load_scene(_enclosure(albedo, le, "balance", "off")), seed=2, progress=False)
+    finally:
+        jax.clear_caches()
+    mean, se = _mean_and_se(r)
+    assert np.all(mean - expected > Z * se), (mean, se)
+
+
+def test_mis_weights_sum_to_one_and_detach():
+    import jax.numpy as jnp
+
+    p_nee = jnp.array([0.5, 2.0, 0.0, 1.0, 3.0])
+    p_bsdf = jnp.array([1.5, 2.0, 1.0, 0.0, 1e-3])
+    for code, _ in enumerate(MIS_MODES):
+        mode = jnp.asarray(code)
+        w_nee = strategies.mis_weight(mode, jnp.float32(2.0), p_nee, p_bsdf, True)
+        w_bsdf = strategies.mis_weight(mode, jnp.float32(2.0), p_bsdf, p_nee, False)
+        # Where both techniques can produce the path the weights sum to 1; where only
+        # one can, it gets 1.
+        both = (p_nee > 0) & (p_bsdf > 0)
+        np.testing.assert_allclose(np.asarray(w_nee + w_bsdf)[np.asarray(both)], 1.0, rtol=1e-6)
+        np.testing.assert_array_equal(np.asarray(w_nee)[np.asarray(p_bsdf == 0)], 1.0)
+        np.testing.assert_array_equal(np.asarray(w_bsdf)[np.asarray(p_nee == 0)], 1.0)
+
+
+def test_hard_cases_stay_finite():
+    """Grazing views, near-zero roughness, IOR 1 glass, a light inside an object."""
+    scene = {
+        "camera": {"fov": 60, "look_at": {"origin": [0, 0.02, 4], "target": [0, 0.0, 0], "up": [0, 1, 0]}},
+        "film": {"width": 16, "height": 12, "spp": 4},
+        "integrator": {"type": "path", "max_depth": 8, "rr": "mitsuba", "rr_depth": 2},
+        "materials": {
+            "floor": {"type": "conductor", "material": "Au", "roughness": 1e-4},
+            "rough": {"type": "conductor", "material": "Cu", "roughness": 0.002},
+            "glass": {"type": "dielectric", "int_ior": 1.0},
+            "glass2": {"type": "dielectric", "int_ior": 1.5},
+            "white": {"type": "diffuse", "reflectance": 0.8},
+        },
+        "shapes": [
+            {"type": "rectangle", "material": "floor", "transform": [{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 10}]},
+            {"type": "sphere", "radius": 0.5, "center": [-1, 0.5, 0], "material": "glass"},
+            {"type": "sphere", "radius": 0.5, "center": [1, 0.5, 0], "material": "glass2"},
+            {"type": "cube", "material": "white", "transform": [{"scale": 0.3}, {"translate": [0, 0.3, 1]}]},
+            {"type": "sphere", "radius": 0.3, "center": [0, 1.5, 0], "material": "rough",
+             "emitter": {"type": "area", "radiance": 5}},
+        ],
+        "emitters": [
+            {"type": "point", "position": [0, 0.3, 1], "intensity": 10},  # inside the cube
+            {"type": "point", "position": [2, 2, 2], "intensity": 5},
+            {"type": "directional", "direction": [0, -1, -0.01], "irradiance": 1},
+            {"type": "constant", "radiance": 0.2},
+        ],
+    }
+    for mis in MIS_MODES:
+        scene["integrator"]["mis"] = mis
+        r = jaxrt.render(jaxrt.load_scene(scene), seed=4, progress=False)
+        assert np.all(np.isfinite(r.image)) and np.all(np.isfinite(r.second_moment)), mis
+        assert r.image.max() > 0
