@@ -11,7 +11,7 @@ camera:
 
 film: {width: 256, height: 256, spp: 16}
 
-integrator: {type: ao}
+integrator: {type: path, max_depth: 8}   # or {type: ao}, {type: normals}
 
 materials:
   white: {type: diffuse, reflectance: [0.885809, 0.698859, 0.666422]}

@@ -117,7 +117,9 @@ def test_cornell_box_loads_with_walls_facing_inward():
     np.testing.assert_allclose(light.emitter.params["radiance"], [18.387, 13.9873, 6.75357])
     np.testing.assert_allclose(light.vertices[:, 1], 0.99, atol=1e-12)
     assert scene.emitters == ()
-    assert scene.integrator.kind == "ao" and scene.integrator.params["distance"] == math.inf
+    # The bundled Cornell box is path traced (max_depth 8, the other keys at their defaults).
+    assert scene.integrator.kind == "path" and scene.integrator.params["max_depth"] == 8
+    assert scene.integrator.params["mis"] == "power" and scene.integrator.params["rr"] == "mitsuba"
 
 
 def test_cornell_boxes_are_closed_with_outward_normals_inside_the_room():

@@ -47,15 +47,19 @@ def fresnel_dielectric(
     eta_ti = jnp.where(outside, inv_eta, eta)
 
     cos_i = jnp.abs(cos_theta_i)
-    # Snell: sin_t = eta_ti sin_i, so cos_t^2 = 1 - eta_ti^2 (1 - cos_i^2).
-    cos_t_sqr = 1 - eta_ti * eta_ti * (1 - cos_i * cos_i)
-    total_internal = cos_t_sqr <= 0
+    # Snell: sin_t = eta_ti sin_i, so cos_t^2 = 1 - eta_ti^2 (1 - cos_i^2), grouped as
+    # (1 - eta_ti^2) + (eta_ti cos_i)^2: exact for a matched interface (cos_t = cos_i,
+    # where the textbook form rounds 1 - cos_i^2 to 1 at grazing angles and reports
+    # total internal reflection), and the cancellation near the critical angle
+    # happens once, between two exactly-known terms.
+    cos_t_sqr = (1 - eta_ti * eta_ti) + (eta_ti * cos_i) ** 2
+    total_internal = cos_t_sqr < 0
     cos_t = safe_sqrt(cos_t_sqr)
 
-    # Both denominators vanish only at grazing incidence on a matched or TIR
-    # interface; safe_div turns those 0/0 into 0 (matched: F = 0) and the TIR
-    # override below handles the rest.  Grazing on an unmatched interface gives
-    # a_s = a_p = -1, i.e. F = 1, with no special case.
+    # Both denominators vanish only where cos_i = cos_t = 0, i.e. at grazing
+    # incidence on a matched interface; safe_div turns that 0/0 into 0, so F = 0
+    # there.  Grazing on an unmatched interface gives a_s = a_p = -1 (F = 1) and the
+    # critical angle itself a_s = a_p = 1 (F = 1) with no special case.
     a_s = safe_div(cos_i - eta_it * cos_t, cos_i + eta_it * cos_t)
     a_p = safe_div(eta_it * cos_i - cos_t, eta_it * cos_i + cos_t)
     f = 0.5 * (a_s * a_s + a_p * a_p)
