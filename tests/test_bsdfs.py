@@ -5,6 +5,7 @@ grazing angles and vanishing roughness."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -105,6 +106,19 @@ def focused_sphere(axis: np.ndarray, beta: float) -> Domain:
         return 2 * math.pi * jnp.sin(t) * dtheta
 
     return Domain(f"sphere(axis={np.round(np.asarray(axis), 3)}, beta={beta})", to_point, from_point, jacobian)
+
+
+def _open_hemisphere_point(x):
+    # The one-sided BSDFs vanish on the horizon itself (they require wo.z > 0), so
+    # quadrature nodes there would drop the pdf's limit from inside and cost O(h).
+    z = jnp.clip(x[..., 1], 1e-7, 1.0)
+    r = jnp.sqrt(1 - z * z)
+    phi = 2 * math.pi * x[..., 0]
+    return jnp.stack([r * jnp.cos(phi), r * jnp.sin(phi), z], -1)
+
+
+# The built-in hemisphere with its rim nodes lifted just above the horizon.
+OPEN_HEMISPHERE = Domain("open hemisphere", _open_hemisphere_point, HEMISPHERE.from_point, HEMISPHERE.jacobian)
 
 
 def test_focused_sphere_domain_has_the_sphere_area():
@@ -282,7 +296,7 @@ def test_rough_conductor_sampler_passes_chi2_against_its_pdf(theta_i, alpha):
 def hemisphere_integral(fn, wi: np.ndarray, res: int = 128):
     """Integral of fn(wi (m, 3), wo (m, 3)) -> (m,) over wo on the upper hemisphere."""
     f = jax.jit(lambda wo: fn(jnp.broadcast_to(jnp.asarray(wi), wo.shape), wo))
-    return pdf_integral(f, HEMISPHERE, res=res)
+    return pdf_integral(f, OPEN_HEMISPHERE, res=res)
 
 
 @pytest.mark.parametrize("theta_i", [0.0, 60.0, 89.0])
@@ -297,46 +311,69 @@ def test_diffuse_pdf_integrates_to_one_and_albedo_is_the_reflectance(theta_i):
         assert albedo == pytest.approx(reflectance[c], abs=1e-5)
 
 
-@pytest.mark.parametrize("theta_i, alpha", [(0.0, 0.1), (70.0, 0.1), (0.0, 0.5), (70.0, 0.5), (85.0, 0.5)])
+WHITE_CASES = [(0.0, 0.1), (60.0, 0.1), (85.0, 0.1), (0.0, 0.5), (70.0, 0.5), (85.0, 0.5)]
+WHITE_SAMPLES = 1_000_000
+
+
+@jax.jit
+def _white_conductor_integrands(wi, alpha, wo):
+    """(m,) pdf and albedo integrand (eval, red channel) of a white ("none") conductor."""
+    n = wo.shape[0]
+    params = conductor_rows(n, 0.0, "none") | {"roughness": jnp.broadcast_to(alpha, (n,))}
+    w = jnp.broadcast_to(wi, (n, 3))
+    return jnp.stack([rough_conductor.pdf(params, w, wo), rough_conductor.eval(params, w, wo)[:, 0]])
+
+
+@jax.jit
+def _white_conductor_samples(wi, alpha, u):
+    n = u.shape[0]
+    params = conductor_rows(n, 0.0, "none") | {"roughness": jnp.broadcast_to(alpha, (n,))}
+    s = rough_conductor.sample(params, jnp.broadcast_to(wi, (n, 3)), u[:, 0], u[:, 1:])
+    weight = s.weight[:, 0]
+    success = (s.pdf > 0).astype(jnp.float32)
+    return jnp.mean(success), jnp.mean(weight), jnp.std(weight), jnp.max(weight)
+
+
+@functools.lru_cache(maxsize=None)
+def white_conductor(theta_i: float, alpha: float) -> dict:
+    """Quadratures and sample statistics of the white rough conductor, shared by the tests."""
+    wi = jnp.asarray(direction(theta_i, 25.0))
+    a = jnp.float32(alpha)
+    # 128 cells: at 85 deg the lobe is only ~2 alpha cos(theta_i) wide across the plane of incidence.
+    integral = lambda row: pdf_integral(  # noqa: E731
+        lambda wo: _white_conductor_integrands(wi, a, wo)[row], OPEN_HEMISPHERE, res=128)
+    success, mean, std, top = (float(x) for x in _white_conductor_samples(wi, a, uniforms(WHITE_SAMPLES, 3, seed=3)))
+    return {"pdf_integral": integral(0), "albedo": integral(1), "success": success, "mean_weight": mean,
+            "std_weight": std, "max_weight": top,
+            "success_sigma": math.sqrt(max(success * (1 - success), 1e-6) / WHITE_SAMPLES)}
+
+
+@pytest.mark.parametrize("theta_i, alpha", WHITE_CASES)
 def test_rough_conductor_pdf_integral_is_the_probability_of_a_successful_sample(theta_i, alpha):
     # The pdf covers only directions above the horizon, so it integrates to at most 1;
     # the rest is the probability that reflecting about a visible normal goes below.
-    wi = direction(theta_i, 25.0)
-    integral = hemisphere_integral(lambda w, o: rough_conductor.pdf(conductor_rows(o.shape[0], alpha), w, o), wi)
-    assert integral <= 1 + 1e-4
-    n = 1_000_000
-    s = jax.jit(lambda u: rough_conductor.sample(conductor_rows(n, alpha), jnp.broadcast_to(wi, (n, 3)),
-                                                 u[:, 0], u[:, 1:]))(uniforms(n, 3, seed=3))
-    success = float(jnp.mean((s.pdf > 0).astype(jnp.float32)))
-    sigma = math.sqrt(max(success * (1 - success), 1e-6) / n)
-    assert integral == pytest.approx(success, abs=5 * sigma + 2e-4)
+    c = white_conductor(theta_i, alpha)
+    assert c["pdf_integral"] <= 1 + 1e-4
+    assert c["pdf_integral"] == pytest.approx(c["success"], abs=5 * c["success_sigma"] + 2e-4)
     if theta_i == 0.0:
         # At normal incidence the reflection goes below the horizon iff theta_m > 45 deg,
         # and GGX's projected CDF gives P(tan^2 theta_m > 1) = alpha^2 / (1 + alpha^2).
-        assert integral == pytest.approx(1 / (1 + alpha**2), abs=2e-4)
+        assert c["pdf_integral"] == pytest.approx(1 / (1 + alpha**2), abs=2e-4)
 
 
-@pytest.mark.parametrize("alpha", [0.1, 0.5])
-@pytest.mark.parametrize("theta_i", [0.0, 60.0, 85.0])
-def test_white_rough_conductor_albedo_is_at_most_one_and_matches_its_sampler(alpha, theta_i):
+@pytest.mark.parametrize("theta_i, alpha", WHITE_CASES)
+def test_white_rough_conductor_albedo_is_at_most_one_and_matches_its_sampler(theta_i, alpha):
     # "none" has F = 1 exactly: what is missing from 1 is the single-scattering loss.
-    wi = direction(theta_i, 25.0)
-    albedo = hemisphere_integral(
-        lambda w, o: rough_conductor.eval(conductor_rows(o.shape[0], alpha, "none"), w, o)[:, 0], wi)
-    n = 1_000_000
-    s = jax.jit(lambda u: rough_conductor.sample(conductor_rows(n, alpha, "none"), jnp.broadcast_to(wi, (n, 3)),
-                                                 u[:, 0], u[:, 1:]))(uniforms(n, 3, seed=4))
-    weight = np.asarray(s.weight[:, 0], np.float64)
-    assert np.all(weight <= 1 + 1e-5)  # F G / G1 with F = 1 and G <= G1
-    assert weight.mean() == pytest.approx(albedo, abs=5 * weight.std() / math.sqrt(n) + 2e-4)
+    c = white_conductor(theta_i, alpha)
+    assert c["max_weight"] <= 1 + 1e-5  # F G / G1 with F = 1 and G <= G1
+    assert c["mean_weight"] == pytest.approx(c["albedo"], abs=5 * c["std_weight"] / math.sqrt(WHITE_SAMPLES) + 2e-4)
     # So the albedo is at most the probability of a successful sample, itself <= 1 (the
     # GGX tail loses alpha^2 / (1 + alpha^2) even at normal incidence: 1 % at alpha 0.1,
     # 20 % at 0.5; an independent float64 quadrature gives 0.988 and 0.688 there).
-    success = float(jnp.mean((s.pdf > 0).astype(jnp.float32)))
-    assert albedo <= success + 5 * math.sqrt(success * (1 - success) / n) + 2e-4
-    assert albedo > {0.1: 0.88, 0.5: 0.68}[alpha]
+    assert c["albedo"] <= c["success"] + 5 * c["success_sigma"] + 2e-4
+    assert c["albedo"] > {0.1: 0.88, 0.5: 0.68}[alpha]
     if theta_i == 0.0:
-        assert albedo == pytest.approx({0.1: 0.98829, 0.5: 0.68785}[alpha], abs=2e-4)
+        assert c["albedo"] == pytest.approx({0.1: 0.98829, 0.5: 0.68785}[alpha], abs=2e-4)
 
 
 # ------------------------------------------------------------------ sample, eval, pdf agree
@@ -494,7 +531,7 @@ def float64_central_difference(fn, x: np.ndarray, h: float) -> np.ndarray:
     """d fn(x + t) / dt at t = 0, elementwise in float64 (fn is separable per element)."""
     with jax.enable_x64(True):
         x64 = jnp.asarray(x, jnp.float64)
-        return np.asarray((fn(x64 + h) - fn(x64 - h)) / (2 * h))
+        return np.asarray(jax.jit(lambda x: (fn(x + h) - fn(x - h)) / (2 * h))(x64))
 
 
 @pytest.mark.parametrize("alpha", [0.1, 0.5])
@@ -543,17 +580,24 @@ def test_rough_conductor_sample_weight_has_the_gradient_of_eval_over_the_detache
     def with_alpha(a):
         return {**base, "roughness": a}
 
-    s = rough_conductor.sample(base, wi, u[:, 0], u[:, 1:])
+    s = jax.jit(rough_conductor.sample)(base, wi, u[:, 0], u[:, 1:])
     ok = np.asarray(s.pdf > 0)
-    grad_weight = jax.grad(lambda a: jnp.sum(rough_conductor.sample(with_alpha(a), wi, u[:, 0], u[:, 1:]).weight))
-    grad_estimator = jax.grad(lambda a: jnp.sum(rough_conductor.eval(with_alpha(a), wi, s.wo) / s.pdf[:, None]))
-    g_w = np.asarray(grad_weight(base["roughness"]))
-    g_e = np.asarray(grad_estimator(base["roughness"]))
-    np.testing.assert_allclose(g_w[ok], g_e[ok], rtol=2e-3, atol=1e-4 * np.abs(g_e[ok]).max())
+
+    def sampled(a):
+        return rough_conductor.sample(with_alpha(a), wi, u[:, 0], u[:, 1:])
+
+    @jax.jit
+    def gradients(a):
+        return (
+            jax.grad(lambda a: jnp.sum(sampled(a).weight))(a),
+            jax.grad(lambda a: jnp.sum(rough_conductor.eval(with_alpha(a), wi, s.wo) / s.pdf[:, None]))(a),
+            jax.grad(lambda a: jnp.sum(sampled(a).wo) + jnp.sum(sampled(a).pdf))(a),
+        )
+
+    g_weight, g_estimator, g_sampling = (np.asarray(g) for g in gradients(base["roughness"]))
+    np.testing.assert_allclose(g_weight[ok], g_estimator[ok], rtol=2e-3, atol=1e-4 * np.abs(g_estimator[ok]).max())
     # Sampling decisions carry no gradient.
-    g_wo = jax.grad(lambda a: jnp.sum(rough_conductor.sample(with_alpha(a), wi, u[:, 0], u[:, 1:]).wo))
-    g_pdf = jax.grad(lambda a: jnp.sum(rough_conductor.sample(with_alpha(a), wi, u[:, 0], u[:, 1:]).pdf))
-    assert np.all(np.asarray(g_wo(base["roughness"])) == 0) and np.all(np.asarray(g_pdf(base["roughness"])) == 0)
+    assert np.all(g_sampling == 0)
 
 
 def test_dielectric_sample_weight_gradient_is_the_lobe_value_derivative_over_its_probability():
@@ -571,7 +615,7 @@ def test_dielectric_sample_weight_gradient_is_the_lobe_value_derivative_over_its
 
     s = sample_with(ior)
     reflected = np.asarray(s.wo[:, 2] * wi[:, 2] > 0)
-    grad = np.asarray(jax.grad(lambda v: jnp.sum(sample_with(v).weight[:, 0]))(ior))
+    grad = np.asarray(jax.jit(jax.grad(lambda v: jnp.sum(sample_with(v).weight[:, 0])))(ior))
 
     def lobe_value(int_ior):
         f, _, _, eta_ti = fresnel_dielectric(wi[:, 2].astype(int_ior.dtype), int_ior)
