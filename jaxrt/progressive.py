@@ -80,6 +80,28 @@ def _sample_pass(scene: Scene, spec: SceneSpec, key, sample, total, total_sq):
 
 
 _jitted_pass = jax.jit(_sample_pass, static_argnums=1, donate_argnums=(4, 5))
+
+
+def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax.Array:
+    """The mean of `spp` sample passes as an (H, W, 3) array: a pure function of the
+    scene's arrays, to jit and differentiate (``jax.grad`` / ``jax.jvp``) with
+    respect to emitter and material parameters.
+
+    It computes the same estimator with the same random numbers as :func:`render`
+    (pass ``k`` uses sample index ``k`` of ``key``).  Sampled directions, pdfs, MIS
+    weights and RR decisions are detached inside the integrator, and ray traversal
+    runs on detached rays, so the derivative is that of the unbiased estimator with
+    visibility held fixed.
+    """
+    n = spec.width * spec.height
+    zeros = jnp.zeros((n, 3), jnp.float32)
+
+    def one(sample, total):
+        radiance, _, _ = _sample_pass(scene, spec, key, sample, total, jnp.zeros_like(total))
+        return radiance
+
+    total = jax.lax.fori_loop(0, spp, one, zeros)
+    return (total / spp).reshape(spec.height, spec.width, 3)
 _compiled: dict = {}
 
 

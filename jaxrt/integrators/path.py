@@ -199,5 +199,7 @@ def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, d
         jnp.asarray(0, jnp.int32),
         jnp.asarray(0, jnp.int32),
     )
-    state = lax.fori_loop(0, spec.max_depth, bounce, state)
+    # Under reverse-mode AD each bounce is recomputed rather than stored (its inputs
+    # are the only residuals kept), so gradient memory grows with depth by one state.
+    state = lax.fori_loop(0, spec.max_depth, jax.checkpoint(bounce), state)
     return state[4], {"rays": state[9], "rr_terminated": state[10]}
