@@ -1,0 +1,130 @@
+"""Path tracer benchmark: jaxrt against Mitsuba 3 on the Cornell box, same run.
+
+Run:
+    pip install mitsuba                      # not a project dependency: the yardstick
+    apt-get install libllvm19                # Mitsuba's LLVM back end
+    DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 \\
+        python experiments/bench_path.py [--spp 64] [--ref-spp 1024] [--size 256]
+
+Both renderers draw the same scene: `scenes/cornell-box.yaml` is Mitsuba's
+`cornell_box()` (same geometry, colours and light), path traced to max depth 8 with
+Russian roulette from depth 5 (Mitsuba's rule), the power heuristic and a box pixel
+filter (Mitsuba's default Gaussian is switched to box to match).  The reference is
+Mitsuba at `--ref-spp`.  relMSE = mean over pixels of (x - ref)^2 / (ref^2 + 1e-2).
+Since relMSE falls as 1/spp for both, the time to reach equal error scales as
+time x relMSE, and the ratio of those products is "time at equal error".
+
+Writes experiments/out/bench_path.json and prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import resource
+import sys
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+EPS = 1e-2
+
+
+def rel_mse(x: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.mean((x - ref) ** 2 / (ref**2 + EPS)))
+
+
+def mitsuba_scene(size: int):
+    import mitsuba as mi
+
+    d = mi.cornell_box()
+    d["sensor"]["film"]["width"] = size
+    d["sensor"]["film"]["height"] = size
+    d["sensor"]["film"]["rfilter"] = {"type": "box"}
+    d["integrator"] = {"type": "path", "max_depth": 8, "rr_depth": 5}
+    return mi.load_dict(d)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--spp", type=int, default=64)
+    p.add_argument("--ref-spp", type=int, default=1024)
+    p.add_argument("--size", type=int, default=256)
+    args = p.parse_args()
+
+    import mitsuba as mi
+
+    mi.set_variant("llvm_ad_rgb")
+    import drjit as dr
+
+    scene = mitsuba_scene(args.size)
+    t0 = time.perf_counter()
+    ref = np.asarray(mi.render(scene, spp=args.ref_spp, seed=1000))
+    ref_s = time.perf_counter() - t0
+    print(f"reference: Mitsuba {args.ref_spp} spp in {ref_s:.1f} s", flush=True)
+    mi.render(scene, spp=args.spp, seed=1)  # warm up (Mitsuba compiles kernels on first use)
+    m_times, m_err = [], []
+    for seed in range(3):
+        t0 = time.perf_counter()
+        img = mi.render(scene, spp=args.spp, seed=seed + 1)
+        dr.eval(img)
+        img = np.asarray(img)
+        m_times.append(time.perf_counter() - t0)
+        m_err.append(rel_mse(img, ref))
+    m_time, m_rel = min(m_times), float(np.mean(m_err))
+
+    sys.path.insert(0, str(ROOT))
+    import jaxrt
+
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    cs = jaxrt.load_scene(ROOT / "scenes" / "cornell-box.yaml", width=args.size, height=args.size)
+    first = jaxrt.render(cs, spp=1, seed=0, progress=False)
+    j_times, j_err, rays = [], [], 0
+    for seed in range(3):
+        r = jaxrt.render(cs, spp=args.spp, seed=seed + 1, progress=False)
+        j_times.append(r.render_seconds)
+        j_err.append(rel_mse(r.image, ref))
+        rays = r.rays_traced
+    j_time, j_rel = min(j_times), float(np.mean(j_err))
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    bias = float(np.mean(r.image) / np.mean(ref) - 1)
+
+    samples = args.size * args.size * args.spp
+    row = {
+        "size": args.size,
+        "spp": args.spp,
+        "ref_spp": args.ref_spp,
+        "jaxrt_devices": __import__("jax").local_device_count(),
+        "jaxrt_render_s": j_time,
+        "jaxrt_compile_s": first.compile_seconds,
+        "jaxrt_msamples_s": samples / j_time / 1e6,
+        "jaxrt_mrays_s": rays / j_time / 1e6,
+        "jaxrt_relmse": j_rel,
+        "jaxrt_mean_relative_to_reference": bias,
+        "mitsuba_render_s": m_time,
+        "mitsuba_msamples_s": samples / m_time / 1e6,
+        "mitsuba_relmse": m_rel,
+        "time_ratio_equal_spp": j_time / m_time,
+        "time_ratio_equal_error": (j_time * j_rel) / (m_time * m_rel),
+        "peak_rss_mb": rss,
+        "rss_before_jaxrt_mb": rss0,
+    }
+    print(json.dumps(row, indent=1))
+    print()
+    print("| renderer | time (s) | Msamples/s | relMSE | time x relMSE |")
+    print("|---|---|---|---|---|")
+    print(f"| jaxrt ({row['jaxrt_devices']} devices) | {j_time:.2f} | {row['jaxrt_msamples_s']:.3f} | {j_rel:.2e} | {j_time * j_rel:.2e} |")
+    print(f"| Mitsuba 3 llvm_ad_rgb | {m_time:.2f} | {row['mitsuba_msamples_s']:.3f} | {m_rel:.2e} | {m_time * m_rel:.2e} |")
+    print(f"\ntime ratio at equal spp {row['time_ratio_equal_spp']:.1f}x, at equal error {row['time_ratio_equal_error']:.1f}x; "
+          f"jaxrt compile {first.compile_seconds:.1f} s; mean brightness vs reference {bias:+.4f}")
+    out = ROOT / "experiments" / "out"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_path.json").write_text(json.dumps(row, indent=2))
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
+    main()
