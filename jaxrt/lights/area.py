@@ -22,18 +22,16 @@ detached applies ``stop_gradient`` itself.
 from __future__ import annotations
 
 import jax.numpy as jnp
+
 from jaxtyping import Array, ArrayLike, Float
+
+from jaxrt.vecmath import dot, safe_sqrt
 
 __all__ = ["triangle_area", "sample_triangle", "triangle_to_square", "area_to_solid_angle_pdf"]
 
 
-def _safe_sqrt(x: Array) -> Array:
-    positive = x > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1)), 0)
-
-
-def _dot(a: Array, b: Array) -> Array:
-    return jnp.sum(a * b, axis=-1)
+_safe_sqrt = safe_sqrt
+_dot = dot
 
 
 def _cross_and_area(v: Array) -> tuple[Array, Array]:

@@ -19,7 +19,10 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+
 from jaxtyping import Array, ArrayLike, Float
+
+from jaxrt.vecmath import safe_sqrt
 
 __all__ = [
     "square_to_uniform_disk_concentric",
@@ -53,10 +56,7 @@ _INV_FOUR_PI = 0.25 / math.pi
 _EDGE_EPS = 1e-6
 
 
-def _safe_sqrt(x: Array) -> Array:
-    """sqrt(max(x, 0)) with a finite (zero) gradient at and below zero."""
-    positive = x > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, x, 1)), 0)
+_safe_sqrt = safe_sqrt  # the shared double-where sqrt (jaxrt.vecmath)
 
 
 def _as_float(x: ArrayLike) -> Array:
