@@ -12,6 +12,8 @@ their modules.
 - :mod:`~jaxrt.bsdfs.conductor`: the ``conductor`` kind, dispatching per row to
   :mod:`~jaxrt.bsdfs.smooth_conductor` (mirror) or :mod:`~jaxrt.bsdfs.rough_conductor` (GGX).
 - :mod:`~jaxrt.bsdfs.dielectric`: smooth glass (reflection / refraction / TIR).
+- :mod:`~jaxrt.bsdfs.plastic`: the ``plastic`` kind, a diffuse base under a dielectric
+  coat that is a delta mirror (smooth rows) or a GGX lobe (rough rows).
 """
 
 from jaxrt.bsdfs import (
@@ -20,12 +22,13 @@ from jaxrt.bsdfs import (
     diffuse,
     fresnel,
     microfacet,
+    plastic,
     rough_conductor,
     smooth_conductor,
 )
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 
-BY_KIND = {"diffuse": diffuse, "conductor": conductor, "dielectric": dielectric}
+BY_KIND = {"diffuse": diffuse, "conductor": conductor, "dielectric": dielectric, "plastic": plastic}
 
 __all__ = [
     "BSDFSample",
@@ -35,6 +38,7 @@ __all__ = [
     "diffuse",
     "fresnel",
     "microfacet",
+    "plastic",
     "rough_conductor",
     "smooth_conductor",
 ]

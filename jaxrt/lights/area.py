@@ -22,7 +22,6 @@ detached applies ``stop_gradient`` itself.
 from __future__ import annotations
 
 import jax.numpy as jnp
-
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.vecmath import dot, safe_sqrt

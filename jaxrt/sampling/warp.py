@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
-
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.vecmath import safe_sqrt

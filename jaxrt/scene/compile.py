@@ -173,12 +173,6 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
         from jaxrt.integrators.bsdf_dispatch import check_supported
         from jaxrt.lights import build_light_table
 
-        if "plastic" in kinds:
-            raise SceneError(
-                "the path integrator has no plastic BSDF yet; use ao/normals or another material",
-                file=desc.file or None,
-                key="materials",
-            )
         lights = build_light_table(scene.emitters, scene.geometry, desc.integrator.params["light_selection"])
         scene = dataclasses.replace(scene, lights=lights)
     spec = SceneSpec(
