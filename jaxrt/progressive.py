@@ -10,7 +10,6 @@ without a second render.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections.abc import Callable
 
@@ -198,6 +197,3 @@ def render(
         rr_terminated=rr_terminated,
     )
 
-
-def samples_per_second(result: RenderResult, width: int, height: int) -> float:
-    return result.spp * width * height / result.render_seconds if result.render_seconds > 0 else math.nan

@@ -75,6 +75,7 @@ def _meshes() -> dict[str, np.ndarray]:
 
 
 MESHES = _meshes()
+CLOSED_MESHES = ("sphere", "box")
 
 
 def _rays(tris: np.ndarray, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[str, slice]]:
@@ -157,6 +158,12 @@ def test_closest_hit_matches_brute_force_except_ties(case):
     same = prim == rprim
     np.testing.assert_array_equal(np.asarray(hit.b1)[same], np.asarray(ref.b1)[same])
     np.testing.assert_array_equal(np.asarray(hit.b2)[same], np.asarray(ref.b2)[same])
+    # Watertightness: aimed from outside at a vertex or an edge point of a closed
+    # mesh, a ray must hit something.
+    if name in CLOSED_MESHES:
+        for kind in ("vertex", "edge"):
+            s = slices[kind]
+            assert (prim[s] >= 0).all(), f"{name}: {(prim[s] < 0).sum()} {kind} rays leaked through"
     # Ties are rare outside the rays aimed exactly at vertices and edges.
     for kind in ("aimed", "random", "surface"):
         s = slices[kind]
@@ -191,18 +198,6 @@ def _pairwise_t_jit(tris, origins, dirs):
     n = dirs.shape[0]
     hit, t, _, _ = intersect_triangles(tri, ray, jnp.zeros(n), jnp.full(n, jnp.inf))
     return jnp.where(hit, t, jnp.inf)
-
-
-def test_rays_through_vertices_and_edges_of_closed_meshes_never_leak(case):
-    """Watertightness: aimed from outside at a vertex or an edge point of a closed
-    mesh, a ray must hit something."""
-    name, tris, origins, dirs, slices, bvh, hit, ref = case
-    if name not in ("sphere", "box"):
-        return
-    prim = np.asarray(hit.prim)
-    for kind in ("vertex", "edge"):
-        s = slices[kind]
-        assert (prim[s] >= 0).all(), f"{name}: {(prim[s] < 0).sum()} {kind} rays leaked through"
 
 
 def test_occlusion_matches_brute_force(case):

@@ -66,8 +66,7 @@ def test_adding_a_kind_adds_exactly_its_code():
     text = _program_text(d)
     assert "material.conductor" in text and "emitter.constant" in text
     assert "material.dielectric" not in text and "material.plastic" not in text
-    # A material kind defined but unused by any shape is still part of the table;
-    # the spec lists kinds of the *materials* section.
+    # The spec lists the kinds of the materials section, in canonical order.
     assert jaxrt.load_scene(d).spec.material_kinds == ("diffuse", "conductor")
 
 

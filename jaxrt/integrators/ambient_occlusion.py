@@ -29,7 +29,7 @@ def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, dir
     n = jnp.where(si.front[:, None], si.ng, -si.ng)
     u = uniforms(key, sample, 1, Purpose.AMBIENT_OCCLUSION, pixels, 2)
     wi = to_world(square_to_cosine_hemisphere(u), n)
-    origin = si.p + n * spawn_offset(scene, si)
+    origin = si.p + n * spawn_offset(si)
     distance = scene.integrator.get("distance", jnp.float32(jnp.inf))
     # Invalid hits get an empty interval, so they cost one box test and no more.
     t_max = jnp.where(si.valid, distance, -jnp.inf)

@@ -37,13 +37,10 @@ from jaxrt.materials import albedo
 from jaxrt.sampling.rng import Purpose, uniforms
 from jaxrt.sampling.warp import to_local, to_world
 from jaxrt.scene.compile import Scene, SceneSpec
+from jaxrt.vecmath import dot
 
 # Shadow rays stop this fraction short of the light so they do not hit it.
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
-
-
-def _dot(a, b):
-    return jnp.sum(a * b, axis=-1)
 
 
 def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, bounce, pixels, valid):
@@ -71,11 +68,11 @@ def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, boun
             pa, na, pdf_area = sample_triangle(tri, u_pt)
             pa, pdf_area = lax.stop_gradient(pa), lax.stop_gradient(pdf_area)
             to_light = pa - si.p
-            d2 = _dot(to_light, to_light)
+            d2 = dot(to_light, to_light)
             dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
             wl = to_light / dist[:, None]
             # One-sided emitters shine towards their front (the winding's normal).
-            front = _dot(na, wl) < 0
+            front = dot(na, wl) < 0
             le = emitters.area_radiance[index]
             le = jnp.where((front | emitters.area_two_sided[index])[:, None], le, 0.0)
             pdf_sa = area_to_solid_angle_pdf(pdf_area, si.p, pa, na)
@@ -88,7 +85,7 @@ def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, boun
             is_point = kind == POINT
             pos = emitters.point_position[jnp.minimum(index, emitters.point_position.shape[0] - 1)]
             to_light = pos - si.p
-            d2 = _dot(to_light, to_light)
+            d2 = dot(to_light, to_light)
             dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
             intensity = emitters.point_intensity[jnp.minimum(index, emitters.point_intensity.shape[0] - 1)]
             radiance = jnp.where(is_point[:, None], intensity / jnp.where(d2 > 0, d2, 1.0)[:, None], radiance)
@@ -109,8 +106,8 @@ def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, boun
     w = mis_weight(scene.integrator["mis"], scene.integrator["mis_beta"], p_nee, jnp.where(is_area, pdf_bsdf, 0.0), True)
     usable = valid & (p_nee > 0) & jnp.any(f > 0, axis=-1) & jnp.any(radiance > 0, axis=-1) & (w > 0)
     # Shadow ray from the side of the surface the light is on.
-    side = jnp.where(_dot(direction, si.ng) >= 0, 1.0, -1.0)[:, None]
-    origin = si.p + side * si.ng * spawn_offset(scene, si)
+    side = jnp.where(dot(direction, si.ng) >= 0, 1.0, -1.0)[:, None]
+    origin = si.p + side * si.ng * spawn_offset(si)
     t_max = jnp.where(usable, distance * _SHADOW_SHORTEN, -jnp.inf)
     blocked = occluded(scene.bvh, lax.stop_gradient(origin), lax.stop_gradient(direction), 0.0, t_max)
     scale = jnp.where(usable & ~blocked, w / jnp.where(p_nee > 0, p_nee, 1.0), 0.0)
@@ -137,7 +134,7 @@ def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, d
         le = emitted(scene, spec, si)
         if table is not None and table.n_area:
             v = scene.geometry.vertices[si.prim]
-            cos_l = jnp.abs(_dot(si.ng, d))
+            cos_l = jnp.abs(dot(si.ng, d))
             area = triangle_area(v)
             p_nee = light_pmf_of_triangle(table, si.prim) * si.t**2 / jnp.where((cos_l > 0) & (area > 0), cos_l * area, 1.0)
             p_nee = jnp.where((cos_l > 0) & (area > 0), p_nee, 0.0)
@@ -182,8 +179,8 @@ def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, d
         throughput = jnp.where((roulette & survive)[:, None], throughput / jnp.where(q > 0, q, 1.0)[:, None], throughput)
         active = go_on & survive
 
-        side = jnp.where(_dot(wo, si.ng) >= 0, 1.0, -1.0)[:, None]
-        o = si.p + side * si.ng * spawn_offset(scene, si)
+        side = jnp.where(dot(wo, si.ng) >= 0, 1.0, -1.0)[:, None]
+        o = si.p + side * si.ng * spawn_offset(si)
         return (o, wo, jnp.zeros(n), throughput, radiance, active, lax.stop_gradient(bs.pdf), bs.delta, eta_scale, rays, rr_dead)
 
     state = (

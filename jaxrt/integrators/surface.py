@@ -14,6 +14,7 @@ import jax.numpy as jnp
 
 from jaxrt.bvh.traverse import Hit
 from jaxrt.scene.compile import Scene, SceneSpec
+from jaxrt.vecmath import normalize
 
 
 @jax.tree_util.register_dataclass
@@ -38,13 +39,6 @@ class Interaction:
     magnitude: jax.Array
 
 
-def _normalize(v: jax.Array) -> jax.Array:
-    n2 = jnp.sum(v * v, axis=-1, keepdims=True)
-    # Double where: degenerate vectors give 0 without a NaN gradient.
-    safe = jnp.where(n2 > 0, n2, 1.0)
-    return jnp.where(n2 > 0, v / jnp.sqrt(safe), 0.0)
-
-
 def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -> Interaction:
     """Evaluate the hit points of rays with `direction` (n, 3)."""
     valid = hit.prim >= 0
@@ -53,10 +47,10 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -
     b1, b2 = hit.b1[:, None], hit.b2[:, None]
     b0 = 1.0 - b1 - b2
     p = b0 * v[:, 0] + b1 * v[:, 1] + b2 * v[:, 2]
-    ng = _normalize(jnp.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]))
+    ng = normalize(jnp.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]))
     if spec.has_shading_normals:
         n = scene.geometry.normals[prim]
-        ns = _normalize(b0 * n[:, 0] + b1 * n[:, 1] + b2 * n[:, 2])
+        ns = normalize(b0 * n[:, 0] + b1 * n[:, 1] + b2 * n[:, 2])
     else:
         ns = ng
     if spec.has_uvs:
@@ -98,7 +92,7 @@ def background(scene: Scene, spec: SceneSpec, direction: jax.Array) -> jax.Array
         return jnp.broadcast_to(scene.emitters.constant_radiance, direction.shape)
 
 
-def spawn_offset(scene: Scene, si: Interaction) -> jax.Array:
+def spawn_offset(si: Interaction) -> jax.Array:
     """Distance (n, 1) to push secondary-ray origins off the surface along the normal.
 
     A float32 hit point interpolated from a triangle carries an error of a few ulps of

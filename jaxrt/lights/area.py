@@ -29,14 +29,10 @@ from jaxrt.vecmath import dot, safe_sqrt
 __all__ = ["triangle_area", "sample_triangle", "triangle_to_square", "area_to_solid_angle_pdf"]
 
 
-_safe_sqrt = safe_sqrt
-_dot = dot
-
-
 def _cross_and_area(v: Array) -> tuple[Array, Array]:
     """(..., 3) un-normalised cross(e1, e2) and (...) its half length (the area)."""
     c = jnp.cross(v[..., 1, :] - v[..., 0, :], v[..., 2, :] - v[..., 0, :])
-    return c, 0.5 * _safe_sqrt(_dot(c, c))
+    return c, 0.5 * safe_sqrt(dot(c, c))
 
 
 def triangle_area(v: Float[ArrayLike, "... 3 3"]) -> Float[Array, "..."]:
@@ -71,7 +67,7 @@ def sample_triangle(
     """
     v = jnp.asarray(v, jnp.float32)
     u = jnp.asarray(u, jnp.float32)
-    s = _safe_sqrt(u[..., 0])
+    s = safe_sqrt(u[..., 0])
     b1 = u[..., 1] * s
     b2 = s - b1
     b0 = 1 - s
@@ -106,11 +102,11 @@ def triangle_to_square(v: Float[ArrayLike, "n 3 3"], p: Float[ArrayLike, "n 3"])
     # so slivers do not lose precision the way the normal equations' determinant
     # d11 d22 - d12^2 does.  An off-plane component of d drops out.
     n = jnp.cross(e1, e2)
-    n2 = _dot(n, n)
+    n2 = dot(n, n)
     ok = n2 > 0
     inv_n2 = jnp.where(ok, 1 / jnp.where(ok, n2, 1), 0)
-    b1 = _dot(jnp.cross(d, e2), n) * inv_n2
-    b2 = _dot(jnp.cross(e1, d), n) * inv_n2
+    b1 = dot(jnp.cross(d, e2), n) * inv_n2
+    b2 = dot(jnp.cross(e1, d), n) * inv_n2
     s = jnp.clip(b1 + b2, 0, 1)
     nonzero = s > 0
     u1 = jnp.where(nonzero, b1 / jnp.where(nonzero, s, 1), 0)
@@ -144,9 +140,9 @@ def area_to_solid_angle_pdf(
     pdf_area = jnp.asarray(pdf_area, jnp.float32)
     d = jnp.asarray(p, jnp.float32) - jnp.asarray(ref_point, jnp.float32)
     n_light = jnp.asarray(n_light, jnp.float32)
-    dist2 = _dot(d, d)
+    dist2 = dot(d, d)
     # |cos| * d = |dot(n, d)|, so pdf = pdf_area * d^3 / |dot(n, d)|: one division.
-    abs_dot = jnp.abs(_dot(n_light, d))
+    abs_dot = jnp.abs(dot(n_light, d))
     ok = (abs_dot > 0) & (dist2 > 0)
     safe_dist2 = jnp.where(ok, dist2, 1)
     return jnp.where(ok, pdf_area * safe_dist2 * jnp.sqrt(safe_dist2) / jnp.where(ok, abs_dot, 1), 0)

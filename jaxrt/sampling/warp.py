@@ -55,9 +55,6 @@ _INV_FOUR_PI = 0.25 / math.pi
 _EDGE_EPS = 1e-6
 
 
-_safe_sqrt = safe_sqrt  # the shared double-where sqrt (jaxrt.vecmath)
-
-
 def _as_float(x: ArrayLike) -> Array:
     x = jnp.asarray(x)
     return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(jnp.float32)
@@ -175,7 +172,7 @@ def square_to_uniform_ngon(
     b = u[..., 1]
     theta0 = rotation + k * (2 * math.pi / blades)
     theta1 = theta0 + 2 * math.pi / blades
-    s = _safe_sqrt(a)
+    s = safe_sqrt(a)
     x = s * ((1 - b) * jnp.cos(theta0) + b * jnp.cos(theta1))
     y = s * ((1 - b) * jnp.sin(theta0) + b * jnp.sin(theta1))
     return jnp.stack([x, y], axis=-1)
@@ -256,7 +253,7 @@ def square_to_cosine_hemisphere(u: Float[ArrayLike, "... 2"]) -> Float[Array, ".
     **Returns:** (..., 3) unit vectors with z >= 0, density cos(theta)/pi per steradian.
     """
     p = square_to_uniform_disk_concentric(u)
-    z = _safe_sqrt(1 - p[..., 0] ** 2 - p[..., 1] ** 2)
+    z = safe_sqrt(1 - p[..., 0] ** 2 - p[..., 1] ** 2)
     return jnp.concatenate([p, z[..., None]], axis=-1)
 
 
@@ -297,7 +294,7 @@ def square_to_uniform_sphere(u: Float[ArrayLike, "... 2"]) -> Float[Array, "... 
     """
     u = _as_float(u)
     z = 1 - 2 * u[..., 1]
-    r = _safe_sqrt(1 - z * z)
+    r = safe_sqrt(1 - z * z)
     phi = (2 * math.pi) * u[..., 0]
     return jnp.stack([r * jnp.cos(phi), r * jnp.sin(phi), z], axis=-1)
 
@@ -348,7 +345,7 @@ def square_to_uniform_hemisphere(u: Float[ArrayLike, "... 2"]) -> Float[Array, "
     r2 = p[..., 0] ** 2 + p[..., 1] ** 2
     # Rim samples may have r2 a few ulps above 1; clamping keeps them on the hemisphere.
     z = jnp.maximum(1 - r2, 0)
-    scale = _safe_sqrt(1 + z)
+    scale = safe_sqrt(1 + z)
     return jnp.concatenate([p * scale[..., None], z[..., None]], axis=-1)
 
 

@@ -98,7 +98,6 @@ class Scene:
     emitters: Emitters
     camera: CameraParams
     integrator: dict
-    scale: jax.Array  # () the scene's bounding-box diagonal, for ray offsets
     lights: object = None  # jaxrt.lights.LightTable for the path integrator, else None
 
 
@@ -151,9 +150,8 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
 
     emitters, counts = _pack_emitters(desc)
     camera, camera_spec = camera_from_desc(desc.camera, desc.film)
-    lo, hi = tris.reshape(-1, 3).min(0), tris.reshape(-1, 3).max(0)
     bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
-    integrator, lights, max_depth = _integrator_arrays(desc)
+    integrator, max_depth = _integrator_arrays(desc)
     scene = Scene(
         bvh=bvh,
         geometry=Geometry(
@@ -167,7 +165,6 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
         emitters=emitters,
         camera=camera,
         integrator=integrator,
-        scale=jnp.asarray(float(np.linalg.norm(hi - lo)) or 1.0, jnp.float32),
     )
     if desc.integrator.kind == "path":
         from jaxrt.integrators.bsdf_dispatch import check_supported
@@ -193,13 +190,13 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
     return CompiledScene(scene=scene, spec=spec, description=desc, build_seconds=time.perf_counter() - start)
 
 
-def _integrator_arrays(desc: SceneDescription) -> tuple[dict, None, int]:
+def _integrator_arrays(desc: SceneDescription) -> tuple[dict, int]:
     """The integrator's sweepable parameters as arrays (strategies as integer codes,
     so changing one does not recompile) and its static loop bound."""
     params = desc.integrator.params
     if desc.integrator.kind != "path":
         arrays = {k: jnp.asarray(v, jnp.float32) for k, v in params.items() if isinstance(v, (int, float))}
-        return arrays, None, 0
+        return arrays, 0
     from jaxrt.integrators.strategies import MIS_MODES, RR_MODES
 
     arrays = {
@@ -209,7 +206,7 @@ def _integrator_arrays(desc: SceneDescription) -> tuple[dict, None, int]:
         "rr_p": jnp.asarray(params["rr_p"], jnp.float32),
         "rr_depth": jnp.asarray(params["rr_depth"], jnp.int32),
     }
-    return arrays, None, int(params["max_depth"])
+    return arrays, int(params["max_depth"])
 
 
 def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, int], ...]]:
