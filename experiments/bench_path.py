@@ -53,6 +53,7 @@ def main():
     p.add_argument("--spp", type=int, default=64)
     p.add_argument("--ref-spp", type=int, default=1024)
     p.add_argument("--size", type=int, default=256)
+    p.add_argument("--slots", type=int, default=None, help="path slots per device (default: jaxrt's)")
     args = p.parse_args()
 
     import mitsuba as mi
@@ -78,6 +79,11 @@ def main():
 
     sys.path.insert(0, str(ROOT))
     import jaxrt
+    from jaxrt.integrators import path_refill
+
+    if args.slots:
+        path_refill.PATH_SLOTS = args.slots
+    args.slots = path_refill.PATH_SLOTS
 
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     cs = jaxrt.load_scene(ROOT / "scenes" / "cornell-box.yaml", width=args.size, height=args.size)
@@ -91,6 +97,27 @@ def main():
     j_time, j_rel = min(j_times), float(np.mean(j_err))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     bias = float(np.mean(r.image) / np.mean(ref) - 1)
+    # Baseline in the same run: the full-batch schedule (every lane shaded at every
+    # vertex up to max depth), the one gradients use.
+    import jax.numpy as jnp
+
+    from jaxrt import progressive
+    from jaxrt.sampling.rng import base_key
+
+    n_pix = args.size * args.size
+    fb_times = []
+    for seed in range(2):
+        key = base_key(seed + 1)
+        total = jnp.zeros((n_pix, 3), jnp.float32)
+        sq = jnp.zeros((n_pix, 3), jnp.float32)
+        total, sq, c = progressive._jitted_pass(cs.scene, cs.spec, key, jnp.int32(0), total, sq)
+        int(c["rays"])
+        t0 = time.perf_counter()
+        for s in range(1, args.spp + 1):
+            total, sq, c = progressive._jitted_pass(cs.scene, cs.spec, key, jnp.int32(s), total, sq)
+            int(c["rays"])
+        fb_times.append(time.perf_counter() - t0)
+    fb_time = min(fb_times)
 
     samples = args.size * args.size * args.spp
     row = {
@@ -103,6 +130,9 @@ def main():
         "jaxrt_msamples_s": samples / j_time / 1e6,
         "jaxrt_mrays_s": rays / j_time / 1e6,
         "jaxrt_relmse": j_rel,
+        "jaxrt_full_batch_schedule_s": fb_time,
+        "slot_refill_speedup": fb_time / j_time,
+        "path_slots": args.slots,
         "jaxrt_mean_relative_to_reference": bias,
         "mitsuba_render_s": m_time,
         "mitsuba_msamples_s": samples / m_time / 1e6,
@@ -117,6 +147,7 @@ def main():
     print("| renderer | time (s) | Msamples/s | relMSE | time x relMSE |")
     print("|---|---|---|---|---|")
     print(f"| jaxrt ({row['jaxrt_devices']} devices) | {j_time:.2f} | {row['jaxrt_msamples_s']:.3f} | {j_rel:.2e} | {j_time * j_rel:.2e} |")
+    print(f"| jaxrt full-batch schedule | {fb_time:.2f} | {samples / fb_time / 1e6:.3f} | | |")
     print(f"| Mitsuba 3 llvm_ad_rgb | {m_time:.2f} | {row['mitsuba_msamples_s']:.3f} | {m_rel:.2e} | {m_time * m_rel:.2e} |")
     print(f"\ntime ratio at equal spp {row['time_ratio_equal_spp']:.1f}x, at equal error {row['time_ratio_equal_error']:.1f}x; "
           f"jaxrt compile {first.compile_seconds:.1f} s; mean brightness vs reference {bias:+.4f}")

@@ -256,3 +256,16 @@ def project_to_film(
     ndc_y = -(local[:, 1] * inv_z) / params.tan_half_fov[1]
     film_xy = jnp.stack([(ndc_x + 1) * (0.5 * spec.width), (ndc_y + 1) * (0.5 * spec.height)], axis=-1)
     return film_xy, z
+
+
+def sample_primary_rays(params: CameraParams, spec: CameraSpec, width: int, key, sample, pixels):
+    """Camera rays of (pixel, sample) pairs: a uniform position inside each pixel (box
+    filter) and, for a thin lens, a point on the aperture, drawn from the render's
+    FILM and LENS streams.  `pixels` (n,) row-major indices into a film `width`
+    wide; `sample` a scalar or (n,).  Returns :func:`generate_rays`' triple."""
+    from jaxrt.sampling.rng import Purpose, uniforms
+
+    u_film = uniforms(key, sample, 0, Purpose.FILM, pixels, 2)
+    film_xy = jnp.stack([(pixels % width).astype(jnp.float32), (pixels // width).astype(jnp.float32)], axis=-1) + u_film
+    u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.kind == "thinlens" else None
+    return generate_rays(params, spec, film_xy, u_lens)

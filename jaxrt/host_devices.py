@@ -36,3 +36,17 @@ def configure_host_devices(count: int | None = None) -> int:
     if count > 1:
         os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={count}".strip()
     return count
+
+
+def host_mesh(axis: str = "rays"):
+    """A 1-D mesh over the local CPU devices, or None with fewer than two (then code
+    runs as a plain call)."""
+    import jax
+    import numpy as np
+
+    devices = [d for d in jax.local_devices() if d.platform == "cpu"]
+    if len(devices) < 2 or len(devices) != jax.local_device_count():
+        return None
+    from jax.sharding import Mesh
+
+    return Mesh(np.array(devices), (axis,), axis_types=(jax.sharding.AxisType.Auto,))

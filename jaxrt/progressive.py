@@ -1,8 +1,9 @@
 """Progressive rendering: sample passes accumulate into a running sum on the device.
 
-One pass renders one sample per pixel for the whole film, so memory is independent
-of spp.  The pass is compiled once per scene structure (spec, array shapes) and
-cached; its compile time is reported apart from render time.  Alongside the sum the
+One pass renders one sample per pixel for the whole film (the path tracer renders a
+few per call, so its path slots stay full: :mod:`jaxrt.integrators.path_refill`),
+so memory is independent of spp.  The pass is compiled once per scene structure
+(spec, array shapes) and cached; its compile time is reported apart from render time.  Alongside the sum the
 pass keeps the per-pixel sum of squares, so the variance of the estimate is known
 without a second render.
 """
@@ -17,9 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrt.camera import generate_rays
+from jaxrt.camera import sample_primary_rays
 from jaxrt.integrators import INTEGRATORS
-from jaxrt.sampling.rng import Purpose, base_key, uniforms
+from jaxrt.integrators.path_refill import path_film, samples_per_call
+from jaxrt.sampling.rng import base_key
 from jaxrt.scene.compile import CompiledScene, Scene, SceneSpec
 
 
@@ -68,17 +70,19 @@ class RenderResult:
 
 
 def _sample_pass(scene: Scene, spec: SceneSpec, key, sample, total, total_sq):
-    w, h = spec.width, spec.height
-    pixels = jnp.arange(w * h, dtype=jnp.int32)
-    u_film = uniforms(key, sample, 0, Purpose.FILM, pixels, 2)
-    film_xy = jnp.stack([(pixels % w).astype(jnp.float32), (pixels // w).astype(jnp.float32)], axis=-1) + u_film
-    u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.camera.kind == "thinlens" else None
-    origins, directions, t_min = generate_rays(scene.camera, spec.camera, film_xy, u_lens)
+    pixels = jnp.arange(spec.width * spec.height, dtype=jnp.int32)
+    origins, directions, t_min = sample_primary_rays(scene.camera, spec.camera, spec.width, key, sample, pixels)
     radiance, counters = INTEGRATORS[spec.integrator](scene, spec, key, sample, pixels, origins, directions, t_min)
     return total + radiance, total_sq + radiance * radiance, counters
 
 
+def _refill_pass(scene: Scene, spec: SceneSpec, key, sample, n_samples, total, total_sq):
+    film, film_sq, counters = path_film(scene, spec, key, sample, n_samples)
+    return total + film, total_sq + film_sq, counters
+
+
 _jitted_pass = jax.jit(_sample_pass, static_argnums=1, donate_argnums=(4, 5))
+_jitted_refill_pass = jax.jit(_refill_pass, static_argnums=1, donate_argnums=(5, 6))
 
 
 def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax.Array:
@@ -104,13 +108,18 @@ def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax
 _compiled: dict = {}
 
 
+def _uses_refill(spec: SceneSpec) -> bool:
+    return spec.integrator == "path"
+
+
 def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float]:
     leaves, tree = jax.tree_util.tree_flatten((scene, args))
-    cache_key = (spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves))
+    cache_key = (spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves), jax.local_device_count())
     if cache_key in _compiled:
         return _compiled[cache_key], 0.0
     start = time.perf_counter()
-    compiled = _jitted_pass.lower(scene, spec, *args).compile()
+    jitted = _jitted_refill_pass if _uses_refill(spec) else _jitted_pass
+    compiled = jitted.lower(scene, spec, *args).compile()
     _compiled[cache_key] = compiled
     return compiled, time.perf_counter() - start
 
@@ -119,6 +128,8 @@ def lower_pass(compiled_scene: CompiledScene):
     """The lowered (not compiled) sample pass of a scene, for inspecting its program."""
     scene, spec = compiled_scene.scene, compiled_scene.spec
     zeros = jnp.zeros((spec.width * spec.height, 3), jnp.float32)
+    if _uses_refill(spec):
+        return _jitted_refill_pass.lower(scene, spec, base_key(0), jnp.int32(0), jnp.int32(1), zeros, zeros)
     return _jitted_pass.lower(scene, spec, base_key(0), jnp.int32(0), zeros, zeros)
 
 
@@ -155,7 +166,15 @@ def render(
     key = base_key(seed)
     total = jnp.zeros((n, 3), jnp.float32)
     total_sq = jnp.zeros((n, 3), jnp.float32)
-    run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), total, total_sq))
+    refill = _uses_refill(spec)
+    if refill:
+        # Path tracing runs several samples per call so that its path slots stay busy
+        # (see jaxrt.integrators.path_refill); other integrators one per call.
+        chunk = samples_per_call(spec, jax.local_device_count())
+        run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), jnp.int32(1), total, total_sq))
+    else:
+        chunk = 1
+        run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), total, total_sq))
 
     bar = None
     if progress:
@@ -165,14 +184,18 @@ def render(
     rays, rr_terminated, done, interrupted = 0, 0, 0, False
     start = time.perf_counter()
     try:
-        for sample in range(spp):
-            total, total_sq, counters = run(scene.scene, key, jnp.int32(sample), total, total_sq)
+        while done < spp:
+            take = min(chunk, spp - done)
+            if refill:
+                total, total_sq, counters = run(scene.scene, key, jnp.int32(done), jnp.int32(take), total, total_sq)
+            else:
+                total, total_sq, counters = run(scene.scene, key, jnp.int32(done), total, total_sq)
             rays += int(counters["rays"])  # also waits for the pass, so timing and progress are honest
             rr_terminated += int(counters.get("rr_terminated", 0))
-            done += 1
+            done += take
             if bar is not None:
                 elapsed = max(time.perf_counter() - start, 1e-9)
-                bar.update(1)
+                bar.update(take)
                 bar.set_postfix_str(f"{done * n / elapsed / 1e6:.2f} Msamples/s, {rays / elapsed / 1e6:.2f} Mrays/s")
             if on_pass is not None:
                 on_pass(done)

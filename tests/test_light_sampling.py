@@ -17,6 +17,7 @@ import jaxrt
 from jaxrt.lights import (
     AREA,
     DIRECTIONAL,
+    ENVIRONMENT,
     POINT,
     area_to_solid_angle_pdf,
     build_light_table,
@@ -434,9 +435,19 @@ def test_loaded_scene_builds_a_table_with_its_lights_only():
     np.testing.assert_array_equal(np.asarray(table.area_slot_of_triangle), [-1, -1, 0, 1])
 
 
-def test_scene_without_direct_lights_has_an_empty_table():
+def test_scene_lit_by_a_constant_environment_alone_has_one_environment_slot():
     shapes = scene_dict()["shapes"][:1]
     scene = jaxrt.load_scene(scene_dict(shapes=shapes, emitters=[{"type": "constant", "radiance": 1}])).scene
+    table = build_light_table(scene.emitters, scene.geometry)
+    assert (table.size, table.n_environment) == (1, 1)
+    assert np.asarray(table.kind).tolist() == [ENVIRONMENT]
+    assert float(table.environment_pmf()) == 1.0
+    assert np.all(np.asarray(light_pmf_of_triangle(table, jnp.asarray([0, 1], jnp.int32))) == 0)
+
+
+def test_scene_without_lights_has_an_empty_table():
+    shapes = scene_dict()["shapes"][:1]
+    scene = jaxrt.load_scene(scene_dict(shapes=shapes, emitters=[])).scene
     table = build_light_table(scene.emitters, scene.geometry)
     assert table.size == 0 and table.dist is None
     assert np.all(np.asarray(light_pmf_of_triangle(table, jnp.asarray([0, 1], jnp.int32))) == 0)

@@ -78,10 +78,14 @@ def test_convex_diffuse_object_under_constant_sky_renders_its_albedo(albedo):
         mean, se = _mean_and_se(r)
         assert np.all(np.isfinite(r.image))
         assert np.all(np.abs(mean - albedo) <= Z * se + 2e-6), (mis, rr, mean, se)
-        if rr == "off":
-            # Without roulette every path is one cosine-sampled bounce into the sky:
-            # the estimate is exact, sample by sample.
+        if rr == "off" and mis == "bsdf":
+            # BSDF sampling alone, without roulette: every path is one cosine-sampled
+            # bounce into the sky and the estimate is exact, sample by sample.  (With
+            # NEE the environment is also sampled uniformly over the sphere, whose
+            # samples below the surface or with a small cosine make the estimate vary.)
             np.testing.assert_allclose(r.image, albedo, rtol=2e-6)
+        elif mis != "bsdf":
+            assert r.variance.max() > 0, (mis, rr)  # the environment's NEE did run
 
 
 def test_enclosure_renders_le_over_one_minus_albedo_for_every_mis_and_rr():
@@ -188,3 +192,49 @@ def test_hard_cases_stay_finite():
         r = jaxrt.render(jaxrt.load_scene(scene), seed=4, progress=False)
         assert np.all(np.isfinite(r.image)) and np.all(np.isfinite(r.second_moment)), mis
         assert r.image.max() > 0
+
+
+def test_slot_refill_schedule_equals_the_full_batch_schedule():
+    """jaxrt.render (path slots refilled as paths end, several samples per call) and
+    render_image (every lane runs to the depth limit, differentiable) compute the same
+    estimate per sample with the same random numbers: only the order of the film's
+    float32 additions differs (a few ulps).  Tiny slot counts force a refill on
+    almost every iteration, and an uneven spp makes the last call a partial one."""
+    import jax
+
+    from jaxrt.integrators.path_refill import path_film
+    from jaxrt.progressive import render_image
+    from jaxrt.sampling.rng import base_key
+
+    scene = {
+        "camera": {"fov": 50, "look_at": {"origin": [0, 1.0, 4], "target": [0, 0.3, 0], "up": [0, 1, 0]}},
+        "film": {"width": 10, "height": 8, "spp": 5},
+        "integrator": {"type": "path", "max_depth": 7, "rr": "mitsuba", "rr_depth": 2, "mis": "balance"},
+        "materials": {
+            "floor": {"type": "plastic", "reflectance": 0.5},
+            "metal": {"type": "conductor", "material": "Cu", "roughness": 0.2},
+            "glass": {"type": "dielectric", "int_ior": 1.5},
+            "white": {"type": "diffuse", "reflectance": 0.8},
+        },
+        "shapes": [
+            {"type": "rectangle", "material": "floor", "transform": [{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 4}]},
+            {"type": "sphere", "radius": 0.5, "center": [-0.7, 0.5, 0], "material": "glass"},
+            {"type": "sphere", "radius": 0.5, "center": [0.7, 0.5, 0], "material": "metal"},
+            {"type": "cube", "material": "white", "transform": [{"scale": 0.3}, {"translate": [0, 0.3, 1]}]},
+            {"type": "rectangle", "material": "white", "emitter": {"type": "area", "radiance": 4},
+             "transform": [{"scale": 0.5}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0, 2.5, 0]}]},
+        ],
+        "emitters": [{"type": "point", "position": [1, 2, 1], "intensity": 3}, {"type": "constant", "radiance": 0.3}],
+    }
+    cs = jaxrt.load_scene(scene)
+    spp = 5
+    full = np.asarray(jax.jit(render_image, static_argnums=(1, 3))(cs.scene, cs.spec, base_key(3), spp))
+    assert full.max() > 0 and np.all(np.isfinite(full))
+    r = jaxrt.render(cs, spp=spp, seed=3, progress=False)
+    np.testing.assert_allclose(r.image, full, rtol=1e-5, atol=1e-6)
+    n_pix = 80
+    for slots in (4, 16):
+        film, _, counters = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, base_key(3), 0, spp, slots)
+        np.testing.assert_allclose(np.asarray(film).reshape(full.shape) / spp, full, rtol=1e-5, atol=1e-6)
+        assert int(counters["rays"]) == r.rays_traced
+        assert int(counters["rays"]) > spp * n_pix  # bounces and shadow rays were traced

@@ -164,11 +164,21 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
     n_rows = bvh.nodes.shape[0]
     f32, i32 = jnp.float32, jnp.int32
     rays = _pack_rays(bvh, origins, directions, t_min, t_max)
+    # Only rays with a non-empty interval enter the slots, in batch order.  A batch
+    # from a path tracer is mostly finished paths late in a render; loading each into
+    # a slot would cost it a whole refill period of steps for nothing.
+    wanted = rays[:, _TMAX] >= rays[:, _TMIN]
+    n_live = jnp.sum(wanted.astype(i32))
+    position = jnp.cumsum(wanted.astype(i32)) - 1
+    queue = jnp.zeros(n_rays, i32).at[jnp.where(wanted, position, n_rays)].set(
+        jnp.arange(n_rays, dtype=i32), mode="drop"
+    )
 
-    def load(ray):
-        """Slot state for ray indices `ray` (k,); out-of-range -> an idle slot."""
-        live = ray < n_rays
-        row = rays[jnp.minimum(ray, n_rays - 1)]
+    def load(slot_position):
+        """Slot state for queue positions (k,); past the live rays -> an idle slot."""
+        live = slot_position < n_live
+        ray = queue[jnp.minimum(slot_position, n_rays - 1)]
+        row = rays[ray]
         ints = lax.bitcast_convert_type(row[:, _ROOT:], i32)
         return dict(
             ray=jnp.where(live, ray, n_rays),
@@ -251,7 +261,7 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
 
     def cond(carry):
         s, _, next_ray, _ = carry
-        return jnp.any(active(s)) | (next_ray < n_rays)
+        return jnp.any(active(s)) | (next_ray < n_live)
 
     def body(carry):
         s, out, next_ray, iterations = carry
@@ -316,8 +326,8 @@ def _over_devices(fn, bvh, *rays):
     return jax.tree_util.tree_map(lambda x: x[:n], out)
 
 
-@functools.partial(jax.jit, static_argnums=(5, 6, 7))
-def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_refill):
+@functools.partial(jax.jit, static_argnums=(5, 6, 7, 8))
+def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_refill, shard):
     n = origins.shape[0]
     t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
     t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
@@ -327,6 +337,8 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
         )
         return prim >= 0 if any_hit else Hit(t=t, prim=prim, b1=b1, b2=b2)
 
+    if not shard:
+        return run(bvh, origins, directions, t_min, t_max)
     return _over_devices(run, bvh, origins, directions, t_min, t_max)
 
 
@@ -339,6 +351,7 @@ def closest_hit(
     *,
     slots: int = DEFAULT_SLOTS,
     steps_per_refill: int = DEFAULT_STEPS_PER_REFILL,
+    shard: bool = True,
 ) -> Hit:
     """Nearest intersection of each ray with the BVH's triangles.
 
@@ -348,11 +361,13 @@ def closest_hit(
       units of the direction's length); a zero direction hits nothing.
     - `t_min`, `t_max`: scalars or (n,): hits with ``t_min <= t < t_max`` count.
     - `slots`: rays in flight; `steps_per_refill`: traversal steps between refills.
+    - `shard`: split the batch over the host devices; False inside code that is
+      already running one copy per device (under ``shard_map``).
 
     **Returns:** a :class:`Hit`.  Ties at exactly equal t (a ray through a shared
     edge or vertex) go to whichever triangle the walk meets first.
     """
-    return _query(bvh, origins, directions, t_min, t_max, False, slots, steps_per_refill)
+    return _query(bvh, origins, directions, t_min, t_max, False, slots, steps_per_refill, shard)
 
 
 def occluded(
@@ -364,10 +379,11 @@ def occluded(
     *,
     slots: int = DEFAULT_SLOTS,
     steps_per_refill: int = DEFAULT_STEPS_PER_REFILL,
+    shard: bool = True,
 ) -> jax.Array:
     """Whether anything is hit with ``t_min <= t < t_max``; (n,) bool.  Stops each ray
     at its first hit, in any order (shadow rays)."""
-    return _query(bvh, origins, directions, t_min, t_max, True, slots, steps_per_refill)
+    return _query(bvh, origins, directions, t_min, t_max, True, slots, steps_per_refill, shard)
 
 
 def brute_force_closest_hit(

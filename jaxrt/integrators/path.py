@@ -14,9 +14,10 @@ random number is derived per (pixel, sample, bounce, purpose)
 (:mod:`jaxrt.sampling.rng`), so two strategies rendered with one seed draw the same
 numbers for the same decisions.
 
-Lights: NEE samples area triangles, point and directional lights from the scene's
-light table (:mod:`jaxrt.lights`); the constant environment is reached by BSDF
-sampling only (its own sampler arrives with the environment lights).
+Lights: NEE samples area triangles, point and directional lights and the constant
+environment from the scene's light table (:mod:`jaxrt.lights`); BSDF-sampled rays
+that find an emitting triangle or escape to the environment get the matching MIS
+weight.
 """
 
 from __future__ import annotations
@@ -31,10 +32,22 @@ from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.integrators.bsdf_dispatch import eval_bsdf, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction, spawn_offset
-from jaxrt.lights import AREA, POINT, light_pmf_of_triangle, sample_triangle, select_light
+from jaxrt.lights import (
+    AREA,
+    DIRECTIONAL,
+    ENVIRONMENT,
+    POINT,
+    SPHERE,
+    light_pmf_of_sphere_triangle,
+    light_pmf_of_triangle,
+    sample_triangle,
+    select_light,
+)
 from jaxrt.lights.area import area_to_solid_angle_pdf, triangle_area
+from jaxrt.lights.environment import environment_pdf, sample_environment
+from jaxrt.lights.sphere import sample_sphere_cone, sphere_cone_pdf
 from jaxrt.materials import albedo
-from jaxrt.sampling.rng import Purpose, uniforms
+from jaxrt.sampling.rng import Purpose, Streams
 from jaxrt.sampling.warp import to_local, to_world
 from jaxrt.scene.compile import Scene, SceneSpec
 from jaxrt.vecmath import dot
@@ -43,7 +56,7 @@ from jaxrt.vecmath import dot
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
 
 
-def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, bounce, pixels, valid):
+def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, sample, bounce, pixels, valid):
     """Next event estimation at the hit points: ``(contribution (n, 3), rays (n,))``,
     the light's radiance times the BSDF, the MIS weight and visibility, over the
     sampling density (selection included)."""
@@ -51,8 +64,8 @@ def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, boun
     n = si.p.shape[0]
     if table is None or table.size == 0:
         return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
-    u_sel = uniforms(key, sample, bounce, Purpose.LIGHT_SELECT, pixels, 1)[:, 0]
-    u_pt = uniforms(key, sample, bounce, Purpose.LIGHT_POINT, pixels, 2)
+    u_sel = streams.uniforms(sample, bounce, Purpose.LIGHT_SELECT, pixels, 1)[:, 0]
+    u_pt = streams.uniforms(sample, bounce, Purpose.LIGHT_POINT, pixels, 2)
     slot, pmf, _ = select_light(table, u_sel)
     kind = table.kind[slot]
     index = table.index[slot]
@@ -93,110 +106,236 @@ def _nee(scene: Scene, spec: SceneSpec, si, frame_n, wi_local, key, sample, boun
             direction = jnp.where(is_point[:, None], to_light / dist[:, None], direction)
     if table.n_directional:
         with jax.named_scope("emitter.directional"):
-            is_dir = (kind != AREA) & (kind != POINT)
+            is_dir = kind == DIRECTIONAL
             j = jnp.minimum(index, emitters.directional_direction.shape[0] - 1)
             radiance = jnp.where(is_dir[:, None], emitters.directional_irradiance[j], radiance)
             direction = jnp.where(is_dir[:, None], -emitters.directional_direction[j], direction)
             distance = jnp.where(is_dir, jnp.inf, distance)
 
+    is_sphere = kind == SPHERE
+    if table.n_sphere:
+        with jax.named_scope("emitter.sphere"):
+            j = jnp.clip(index, 0, emitters.sphere_radius.shape[0] - 1)
+            wl, pdf_sa = sample_sphere_cone(si.p, emitters.sphere_center[j], emitters.sphere_radius[j], u_pt)
+            # The radiance is that of the triangle the shadow ray reaches (below).
+            radiance = jnp.where(is_sphere[:, None], 1.0, radiance)
+            density = jnp.where(is_sphere, lax.stop_gradient(pdf_sa), density)
+            distance = jnp.where(is_sphere, jnp.inf, distance)
+            direction = jnp.where(is_sphere[:, None], lax.stop_gradient(wl), direction)
+    is_env = kind == ENVIRONMENT
+    if table.n_environment:
+        with jax.named_scope("emitter.environment"):
+            wl, le, pdf_sa = sample_environment(emitters, u_pt)
+            radiance = jnp.where(is_env[:, None], le, radiance)
+            density = jnp.where(is_env, pdf_sa, density)
+            distance = jnp.where(is_env, jnp.inf, distance)
+            direction = jnp.where(is_env[:, None], wl, direction)
+
     wo_local = to_local(direction, frame_n)
     f, pdf_bsdf = eval_bsdf(scene, spec, si.material, si.uv, wi_local, wo_local)
     density = lax.stop_gradient(density)
     p_nee = pmf * density
-    w = mis_weight(scene.integrator["mis"], scene.integrator["mis_beta"], p_nee, jnp.where(is_area, pdf_bsdf, 0.0), True)
+    # Delta lights (point, directional) cannot be found by BSDF sampling: weight 1.
+    w = mis_weight(
+        scene.integrator["mis"], scene.integrator["mis_beta"], p_nee, jnp.where(is_area | is_env | is_sphere, pdf_bsdf, 0.0), True
+    )
     usable = valid & (p_nee > 0) & jnp.any(f > 0, axis=-1) & jnp.any(radiance > 0, axis=-1) & (w > 0)
     # Shadow ray from the side of the surface the light is on.
     side = jnp.where(dot(direction, si.ng) >= 0, 1.0, -1.0)[:, None]
     origin = si.p + side * si.ng * spawn_offset(si)
     t_max = jnp.where(usable, distance * _SHADOW_SHORTEN, -jnp.inf)
-    blocked = occluded(scene.bvh, lax.stop_gradient(origin), lax.stop_gradient(direction), 0.0, t_max)
+    origin, direction = lax.stop_gradient(origin), lax.stop_gradient(direction)
+    if table.n_sphere:
+        # A cone sample's light point is wherever the ray first lands, so shadow rays
+        # are closest-hit queries; for other lights any hit before the light blocks.
+        with jax.named_scope("emitter.sphere"):
+            hit = trace.closest_hit(scene.bvh, origin, direction, 0.0, t_max)
+            prim = jnp.maximum(hit.prim, 0)
+            v = scene.geometry.vertices[prim]
+            facing = (dot(jnp.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), direction) < 0) | emitters.area_two_sided[prim]
+            reached = hit.valid & (emitters.sphere_of_triangle[prim] == index) & facing
+            radiance = jnp.where(is_sphere[:, None], emitters.area_radiance[prim], radiance)
+            blocked = jnp.where(is_sphere, ~reached, hit.valid)
+    else:
+        blocked = trace.occluded(scene.bvh, origin, direction, 0.0, t_max)
     scale = jnp.where(usable & ~blocked, w / jnp.where(p_nee > 0, p_nee, 1.0), 0.0)
     return f * radiance * scale[:, None], usable.astype(jnp.int32)
 
 
-def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
-    """Radiance estimates (n, 3) of camera rays, and counters ``{"rays",
-    "rr_terminated"}`` (rays traced, paths ended by Russian roulette)."""
-    n = origins.shape[0]
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class PathState:
+    """Paths in flight, one per lane (all (n,) or (n, 3)).
+
+    ``o, d, t_min``: the ray of the next segment; ``throughput``: the path weight so
+    far; ``radiance``: the estimate so far; ``active``: the path goes on;
+    ``prev_pdf``, ``prev_delta``, ``prev_p``: the BSDF sample that made the ray and
+    the vertex it left from (for the MIS weight of the emitter it finds); ``eta_scale``: the product of eta^2 over
+    refractions (Mitsuba's RR rule); ``depth``: segments traced so far (0 for a
+    camera ray); ``pixel``, ``sample``: which estimate this path is, for its random
+    numbers.
+    """
+
+    o: jax.Array
+    d: jax.Array
+    t_min: jax.Array
+    throughput: jax.Array
+    radiance: jax.Array
+    active: jax.Array
+    prev_pdf: jax.Array
+    prev_delta: jax.Array
+    prev_p: jax.Array
+    eta_scale: jax.Array
+    depth: jax.Array
+    pixel: jax.Array
+    sample: jax.Array
+
+    @staticmethod
+    def start(origins, directions, t_min, pixels, sample, active=None) -> PathState:
+        n = origins.shape[0]
+        return PathState(
+            o=origins,
+            d=directions,
+            t_min=jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,)),
+            throughput=jnp.ones((n, 3)),
+            radiance=jnp.zeros((n, 3)),
+            active=jnp.ones(n, bool) if active is None else active,
+            prev_pdf=jnp.zeros(n),
+            prev_delta=jnp.zeros(n, bool),
+            prev_p=origins,
+            eta_scale=jnp.ones(n),
+            depth=jnp.zeros(n, jnp.int32),
+            pixel=pixels,
+            sample=jnp.broadcast_to(jnp.asarray(sample, jnp.int32), (n,)),
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Tracer:
+    """The two ray queries a path vertex needs.  The full-batch schedule shards each
+    query over the host devices; the slot-refill schedule already runs one loop per
+    device and calls them unsharded."""
+
+    closest_hit: object = closest_hit
+    occluded: object = occluded
+
+
+SHARDED = Tracer()
+
+
+def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, state: PathState):
+    """Extend every active path by one segment: intersect, add the emission found
+    (MIS-weighted), add NEE at the new vertex, sample the BSDF for the next ray, and
+    play Russian roulette.  Returns ``(state, rays traced, paths ended by RR)``."""
+    s = state
+    n = s.o.shape[0]
     params = scene.integrator
     table = scene.lights
-
-    def bounce(b, state):
-        o, d, tmin, throughput, radiance, active, prev_pdf, prev_delta, eta_scale, rays, rr_dead = state
-        hit = closest_hit(scene.bvh, lax.stop_gradient(o), lax.stop_gradient(d), tmin, jnp.where(active, jnp.inf, -jnp.inf))
-        rays = rays + jnp.sum(active)
-        si = interaction(scene, spec, hit, d)
-        found = active & si.valid
-        escaped = active & ~si.valid
-
-        # Emission seen by this segment: the camera ray, or a BSDF-sampled ray, whose
-        # MIS weight compares its density with NEE's for the same light point.
-        le = emitted(scene, spec, si)
-        if table is not None and table.n_area:
-            v = scene.geometry.vertices[si.prim]
-            cos_l = jnp.abs(dot(si.ng, d))
-            area = triangle_area(v)
-            p_nee = light_pmf_of_triangle(table, si.prim) * si.t**2 / jnp.where((cos_l > 0) & (area > 0), cos_l * area, 1.0)
-            p_nee = jnp.where((cos_l > 0) & (area > 0), p_nee, 0.0)
-            w_hit = mis_weight(params["mis"], params["mis_beta"], prev_pdf, p_nee, False)
-            w_hit = jnp.where((b == 0) | prev_delta, 1.0, w_hit)
-        else:
-            w_hit = jnp.ones(n)
-        radiance = radiance + jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
-        radiance = radiance + jnp.where(escaped[:, None], throughput * background(scene, spec, d), 0.0)
-        # A vertex can add a further segment only below the depth limit.
-        go_on = found & (b + 1 < spec.max_depth)
-
-        # The shading frame.  A two-sided material is seen from the side the ray came
-        # from; one-sided materials keep their normal (the BSDF is black from behind,
-        # and the dielectric tells inside from outside by the sign of wi.z).
-        two_sided = scene.materials.two_sided[si.material]
-        flip = (two_sided & ~si.front)[:, None]
-        ng = jnp.where(flip, -si.ng, si.ng)
-        ns = jnp.where(flip, -si.ns, si.ns)
-        si_f = dataclasses.replace(si, ng=ng, ns=ns)
-        wi_local = to_local(-d, ns)
-
-        nee, shadow = _nee(scene, spec, si_f, ns, wi_local, key, sample, b + 1, pixels, go_on)
-        radiance = radiance + throughput * nee
-        rays = rays + jnp.sum(shadow)
-
-        u_lobe = uniforms(key, sample, b + 1, Purpose.BSDF_LOBE, pixels, 1)[:, 0]
-        u_dir = uniforms(key, sample, b + 1, Purpose.BSDF, pixels, 2)
-        bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir)
-        wo = to_world(bs.wo, ns)
-        throughput = throughput * bs.weight
-        eta_scale = eta_scale * jnp.where(bs.delta, bs.eta**2, 1.0)
-        go_on = go_on & (bs.pdf > 0) & jnp.any(bs.weight > 0, axis=-1)
-
-        # Russian roulette on what the path carries onwards (its NEE is already in).
-        a = albedo(scene.materials, spec.material_kinds, scene.textures, si.material, si.uv)
-        q = survival_probability(params["rr"], params["rr_p"], throughput, a, eta_scale)
-        roulette = go_on & (b + 1 >= params["rr_depth"])
-        u_rr = uniforms(key, sample, b + 1, Purpose.ROULETTE, pixels, 1)[:, 0]
-        survive = ~roulette | (u_rr < q)
-        rr_dead = rr_dead + jnp.sum(go_on & ~survive)
-        throughput = jnp.where((roulette & survive)[:, None], throughput / jnp.where(q > 0, q, 1.0)[:, None], throughput)
-        active = go_on & survive
-
-        side = jnp.where(dot(wo, si.ng) >= 0, 1.0, -1.0)[:, None]
-        o = si.p + side * si.ng * spawn_offset(si)
-        return (o, wo, jnp.zeros(n), throughput, radiance, active, lax.stop_gradient(bs.pdf), bs.delta, eta_scale, rays, rr_dead)
-
-    state = (
-        origins,
-        directions,
-        t_min,
-        jnp.ones((n, 3)),
-        jnp.zeros((n, 3)),
-        jnp.ones(n, bool),
-        jnp.zeros(n),
-        jnp.zeros(n, bool),
-        jnp.ones(n),
-        jnp.asarray(0, jnp.int32),
-        jnp.asarray(0, jnp.int32),
+    d, active, throughput, radiance = s.d, s.active, s.throughput, s.radiance
+    hit = trace.closest_hit(
+        scene.bvh, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, jnp.inf, -jnp.inf)
     )
-    # Under reverse-mode AD each bounce is recomputed rather than stored (its inputs
+    rays = jnp.sum(active.astype(jnp.int32))
+    si = interaction(scene, spec, hit, d)
+    found = active & si.valid
+    escaped = active & ~si.valid
+
+    # Emission seen by this segment: the camera ray, or a BSDF-sampled ray, whose
+    # MIS weight compares its density with NEE's for the same light point.
+    le = emitted(scene, spec, si)
+    if table is not None and (table.n_area or table.n_sphere):
+        v = scene.geometry.vertices[si.prim]
+        cos_l = jnp.abs(dot(si.ng, d))
+        area = triangle_area(v)
+        p_nee = light_pmf_of_triangle(table, si.prim) * si.t**2 / jnp.where((cos_l > 0) & (area > 0), cos_l * area, 1.0)
+        p_nee = jnp.where((cos_l > 0) & (area > 0), p_nee, 0.0)
+        if table.n_sphere:
+            j = jnp.clip(scene.emitters.sphere_of_triangle[si.prim], 0, scene.emitters.sphere_radius.shape[0] - 1)
+            cone = sphere_cone_pdf(s.prev_p, scene.emitters.sphere_center[j], scene.emitters.sphere_radius[j], d)
+            p_nee = p_nee + light_pmf_of_sphere_triangle(table, si.prim) * lax.stop_gradient(cone)
+        w_hit = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_nee, False)
+        w_hit = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_hit)
+    else:
+        w_hit = jnp.ones(n)
+    radiance = radiance + jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
+    if table is not None and table.n_environment:
+        p_env = table.environment_pmf() * environment_pdf(scene.emitters, d)
+        w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False)
+        w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
+    else:
+        w_esc = jnp.ones(n)
+    radiance = radiance + jnp.where(escaped[:, None], throughput * background(scene, spec, d) * w_esc[:, None], 0.0)
+    # This vertex is the end of segment depth + 1; it can add a further segment only
+    # below the depth limit.
+    vertex = s.depth + 1
+    go_on = found & (vertex < spec.max_depth)
+
+    # The shading frame.  A two-sided material is seen from the side the ray came
+    # from; one-sided materials keep their normal (the BSDF is black from behind,
+    # and the dielectric tells inside from outside by the sign of wi.z).
+    two_sided = scene.materials.two_sided[si.material]
+    flip = (two_sided & ~si.front)[:, None]
+    ng = jnp.where(flip, -si.ng, si.ng)
+    ns = jnp.where(flip, -si.ns, si.ns)
+    si_f = dataclasses.replace(si, ng=ng, ns=ns)
+    wi_local = to_local(-d, ns)
+
+    nee, shadow = _nee(scene, spec, trace, si_f, ns, wi_local, streams, s.sample, vertex, s.pixel, go_on)
+    radiance = radiance + throughput * nee
+    rays = rays + jnp.sum(shadow)
+
+    u_lobe = streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 1)[:, 0]
+    u_dir = streams.uniforms(s.sample, vertex, Purpose.BSDF, s.pixel, 2)
+    bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir)
+    wo = to_world(bs.wo, ns)
+    throughput = throughput * bs.weight
+    eta_scale = s.eta_scale * jnp.where(bs.delta, bs.eta**2, 1.0)
+    go_on = go_on & (bs.pdf > 0) & jnp.any(bs.weight > 0, axis=-1)
+
+    # Russian roulette on what the path carries onwards (its NEE is already in).
+    a = albedo(scene.materials, spec.material_kinds, scene.textures, si.material, si.uv)
+    q = survival_probability(params["rr"], params["rr_p"], throughput, a, eta_scale)
+    roulette = go_on & (vertex >= params["rr_depth"])
+    u_rr = streams.uniforms(s.sample, vertex, Purpose.ROULETTE, s.pixel, 1)[:, 0]
+    survive = ~roulette | (u_rr < q)
+    rr_dead = jnp.sum((go_on & ~survive).astype(jnp.int32))
+    throughput = jnp.where((roulette & survive)[:, None], throughput / jnp.where(q > 0, q, 1.0)[:, None], throughput)
+
+    side = jnp.where(dot(wo, si.ng) >= 0, 1.0, -1.0)[:, None]
+    state = dataclasses.replace(
+        s,
+        o=si.p + side * si.ng * spawn_offset(si),
+        d=wo,
+        t_min=jnp.zeros(n),
+        throughput=throughput,
+        radiance=radiance,
+        active=go_on & survive,
+        prev_pdf=lax.stop_gradient(bs.pdf),
+        prev_delta=bs.delta,
+        prev_p=lax.stop_gradient(si.p),
+        eta_scale=eta_scale,
+        depth=vertex,
+    )
+    return state, rays, rr_dead
+
+
+def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
+    """Radiance estimates (n, 3) of camera rays, and counters ``{"rays",
+    "rr_terminated"}`` (rays traced, paths ended by Russian roulette).
+
+    The full-batch schedule: every lane runs ``spec.max_depth`` vertices, finished
+    paths masked.  It is differentiable (a ``fori_loop`` with each vertex under
+    ``jax.checkpoint``); :func:`jaxrt.integrators.path_refill.path_film` computes the
+    same estimator with the same random numbers faster, refilling finished lanes."""
+    streams = Streams.of(key, spec.max_depth + 1)
+
+    def vertex(_, carry):
+        state, rays, rr_dead = carry
+        state, r, d = path_vertex(scene, spec, SHARDED, streams, state)
+        return state, rays + r, rr_dead + d
+
+    carry = (PathState.start(origins, directions, t_min, pixels, sample), jnp.int32(0), jnp.int32(0))
+    # Under reverse-mode AD each vertex is recomputed rather than stored (its inputs
     # are the only residuals kept), so gradient memory grows with depth by one state.
-    state = lax.fori_loop(0, spec.max_depth, jax.checkpoint(bounce), state)
-    return state[4], {"rays": state[9], "rr_terminated": state[10]}
+    state, rays, rr_dead = lax.fori_loop(0, spec.max_depth, jax.checkpoint(vertex), carry)
+    return state.radiance, {"rays": rays, "rr_terminated": rr_dead}

@@ -2,9 +2,10 @@
 
 Every light the scene can sample directly is a *slot* of a :class:`LightTable`, in a
 fixed order: the emissive triangles (in triangle order), then the point lights, then
-the directional lights.  Environments (constant, and later image-based) are not in
-the table yet: they arrive with their own sampler.  Only kinds the scene has get
-slots, and the table records each kind's count as static metadata, so a jitted
+the directional lights, then the sphere lights (emissive sphere shapes, sampled by
+the cone they subtend: :mod:`jaxrt.lights.sphere`; their triangles get no slots of
+their own), then the environment (one slot: all constant environments of a scene
+are summed into one).  Only kinds the scene has get slots, and the table records each kind's count as static metadata, so a jitted
 integrator can leave out the code for kinds a scene lacks.
 
 The table is built on the host (:func:`build_light_table`, numpy, not jittable) from
@@ -25,7 +26,11 @@ Selection strategies (weights before normalisation):
     power crossing the disc the scene presents to the light, as pbrt's distant light
     estimates it.  This overestimates lights that graze a flat scene and is an
     approximation, not a measured quantity: it only steers the choice, and any
-    choice with positive probability for every emitting light is unbiased.
+    choice with positive probability for every emitting light is unbiased;
+  - sphere light: as its triangles together (``Y(L) * pi * area``);
+  - environment of radiance L: ``Y(L) * 4 pi^2 r^2`` (pbrt's estimate for an
+    infinite light: radiance L over every direction, onto the scene's bounding
+    sphere).
 
   A light whose estimate is 0 (black, or a zero-area triangle) is never chosen; if
   every estimate is 0 the scene emits nothing through these lights and the table
@@ -54,6 +59,8 @@ __all__ = [
     "AREA",
     "POINT",
     "DIRECTIONAL",
+    "ENVIRONMENT",
+    "SPHERE",
     "LIGHT_KIND_NAMES",
     "REC709_LUMINANCE",
     "STRATEGIES",
@@ -66,11 +73,15 @@ __all__ = [
     "light_pmf_of_triangle",
 ]
 
-# Kind codes of a slot (int32).  3 is kept for environments.
+# Kind codes of a slot (int32).
 AREA = 0
 POINT = 1
 DIRECTIONAL = 2
-LIGHT_KIND_NAMES = ("area", "point", "directional")
+ENVIRONMENT = 3
+SPHERE = 4
+LIGHT_KIND_NAMES = ("area", "point", "directional", "environment", "sphere")
+# The order of slots in a table (kind codes are indices into LIGHT_KIND_NAMES).
+_SLOT_ORDER = ("area", "point", "directional", "sphere", "environment")
 
 REC709_LUMINANCE = (0.2126, 0.7152, 0.0722)
 STRATEGIES = ("power", "uniform")
@@ -84,14 +95,19 @@ class LightTable:
     **Fields:**
 
     - `kind`: (L,) int32 kind code of each slot (:data:`AREA`, :data:`POINT`,
-      :data:`DIRECTIONAL`).
+      :data:`DIRECTIONAL`, :data:`SPHERE`, :data:`ENVIRONMENT`).
     - `index`: (L,) int32 index of the light within its kind: the triangle index for
-      an area slot, the row of ``point_*`` / ``directional_*`` arrays otherwise.
+      an area slot, the row of ``point_*`` / ``directional_*`` / ``sphere_*`` arrays
+      otherwise.
     - `dist`: the selection distribution over slots (``dist.pmf`` (L,) sums to 1).
     - `area_slot_of_triangle`: (N,) int32 slot of each triangle, -1 for triangles that
-      are not in the table (non-emissive or zero-area).
-    - `n_area`, `n_point`, `n_directional`: static slot counts per kind; slots are
-      ordered area, point, directional, so a kind's slots are a contiguous range.
+      are not in the table (non-emissive, zero-area, or part of a sphere light).
+    - `sphere_slot_of_triangle`: (N,) int32 slot of the sphere light a triangle
+      belongs to, -1 for none (None when the scene has no sphere lights).
+    - `n_area`, `n_point`, `n_directional`, `n_sphere`, `n_environment` (0 or 1):
+      static slot counts per kind; slots are ordered area, point, directional,
+      sphere, environment, so a kind's slots are a contiguous range (the
+      environment's is the last).
     - `strategy`: static name of the strategy the table was built with.
     """
 
@@ -103,11 +119,20 @@ class LightTable:
     n_point: int = dataclasses.field(metadata=dict(static=True))
     n_directional: int = dataclasses.field(metadata=dict(static=True))
     strategy: str = dataclasses.field(metadata=dict(static=True))
+    n_environment: int = dataclasses.field(default=0, metadata=dict(static=True))
+    n_sphere: int = dataclasses.field(default=0, metadata=dict(static=True))
+    sphere_slot_of_triangle: Int[Array, " N"] | None = None
 
     @property
     def size(self) -> int:
         """Number of slots L (static); 0 when the scene has no NEE-able lights."""
-        return self.n_area + self.n_point + self.n_directional
+        return self.n_area + self.n_point + self.n_directional + self.n_sphere + self.n_environment
+
+    def environment_pmf(self) -> Float[Array, ""]:
+        """Selection probability of the environment slot (0 without one)."""
+        if not self.n_environment:
+            return jnp.float32(0.0)
+        return self.pmf[self.size - 1]
 
     @property
     def pmf(self) -> Float[Array, " L"]:
@@ -162,10 +187,16 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
     if emitters.area_radiance is not None:
         radiance = np.asarray(emitters.area_radiance, np.float64)
         areas = _triangle_areas(vertices)
-        emissive = np.flatnonzero(np.any(radiance > 0, axis=-1) & (areas > 0))
+        sides = np.where(np.asarray(emitters.area_two_sided, bool), 2.0, 1.0)
+        power = np.maximum(luminance(radiance), 0) * areas * math.pi * sides
+        owner = np.full(len(areas), -1)
+        if getattr(emitters, "sphere_of_triangle", None) is not None:
+            owner = np.asarray(emitters.sphere_of_triangle)
+            n_spheres = int(np.shape(emitters.sphere_radius)[0])
+            sphere_power = np.bincount(owner[owner >= 0], weights=power[owner >= 0], minlength=n_spheres)
+            out["sphere"] = (np.arange(n_spheres), sphere_power)
+        emissive = np.flatnonzero(np.any(radiance > 0, axis=-1) & (areas > 0) & (owner < 0))
         if emissive.size:
-            sides = np.where(np.asarray(emitters.area_two_sided, bool), 2.0, 1.0)
-            power = np.maximum(luminance(radiance), 0) * areas * math.pi * sides
             out["area"] = (emissive, power[emissive])
     if emitters.point_intensity is not None:
         intensity = np.asarray(emitters.point_intensity, np.float64)
@@ -174,6 +205,10 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
         irradiance = np.asarray(emitters.directional_irradiance, np.float64)
         r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
         out["directional"] = (np.arange(len(irradiance)), math.pi * r * r * np.maximum(luminance(irradiance), 0))
+    if getattr(emitters, "constant_radiance", None) is not None:
+        radiance = np.asarray(emitters.constant_radiance, np.float64).reshape(3)
+        r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
+        out["environment"] = (np.zeros(1, np.int64), np.array([4 * math.pi**2 * r * r * max(float(luminance(radiance)), 0.0)]))
     return out
 
 
@@ -206,7 +241,8 @@ def build_light_table(
     powers = light_power(emitters, geometry, scene_radius)
     kinds, indices, weights = [], [], []
     counts = {}
-    for code, name in enumerate(LIGHT_KIND_NAMES):
+    for name in _SLOT_ORDER:
+        code = LIGHT_KIND_NAMES.index(name)
         idx, power = powers.get(name, (np.zeros(0, np.int64), np.zeros(0)))
         counts[name] = len(idx)
         kinds.append(np.full(len(idx), code, np.int32))
@@ -218,6 +254,11 @@ def build_light_table(
 
     slot_of_triangle = np.full(n_triangles, -1, np.int32)
     slot_of_triangle[index[kind == AREA]] = np.flatnonzero(kind == AREA).astype(np.int32)
+    sphere_slot = None
+    if counts["sphere"]:
+        owner = np.asarray(emitters.sphere_of_triangle)
+        slot_of_sphere = np.flatnonzero(kind == SPHERE)[np.argsort(index[kind == SPHERE])]
+        sphere_slot = jnp.asarray(np.where(owner >= 0, slot_of_sphere[np.maximum(owner, 0)], -1), jnp.int32)
 
     dist = None
     if kind.size:
@@ -233,6 +274,9 @@ def build_light_table(
         n_point=counts["point"],
         n_directional=counts["directional"],
         strategy=strategy,
+        n_environment=counts["environment"],
+        n_sphere=counts["sphere"],
+        sphere_slot_of_triangle=sphere_slot,
     )
 
 
@@ -254,7 +298,7 @@ def select_light(
     **Raises:** ``ValueError`` (at trace time) for an empty table.
     """
     if table.dist is None:
-        raise ValueError("the light table is empty (the scene has no area, point or directional lights)")
+        raise ValueError("the light table is empty (the scene has no lights)")
     return sample_discrete(table.dist, u)
 
 
@@ -272,6 +316,18 @@ def light_pmf(table: LightTable, slot: Int[ArrayLike, "..."]) -> Float[Array, ".
     if table.dist is None:
         return jnp.zeros(slot.shape, jnp.float32)
     return discrete_pmf(table.dist, slot)
+
+
+def light_pmf_of_sphere_triangle(table: LightTable, triangle: Int[ArrayLike, "..."]) -> Float[Array, "..."]:
+    """Probability that NEE chooses the sphere light a hit triangle belongs to (0
+    for triangles of no sphere light); multiply by the cone density."""
+    triangle = jnp.asarray(triangle)
+    if table.sphere_slot_of_triangle is None:
+        return jnp.zeros(triangle.shape, jnp.float32)
+    n = table.sphere_slot_of_triangle.shape[0]
+    valid = (triangle >= 0) & (triangle < n)
+    slot = jnp.where(valid, table.sphere_slot_of_triangle[jnp.clip(triangle, 0, n - 1)], -1)
+    return light_pmf(table, slot)
 
 
 def light_pmf_of_triangle(table: LightTable, triangle: Int[ArrayLike, "..."]) -> Float[Array, "..."]:

@@ -1,19 +1,27 @@
 """Derived random numbers: one stream per (pixel, sample, bounce, purpose).
 
 Random numbers are never threaded through the integrator by hand.  Each draw names
-what it is for, and its key is derived from the render seed by folding in the sample
-index, then ``bounce * N_PURPOSES + purpose``, then the pixel index.  Two strategies
+what it is for.  The pair ``(bounce, purpose)`` picks a *stream*, whose key is the
+render seed's key hashed with the stream number; a draw is then one Threefry-2x32
+hash of the counter ``(pixel, sample)`` under that key, two 32-bit words, so two
+uniforms per hash (more dimensions hash again under a further key).  Two strategies
 rendered with one seed therefore see the same numbers for the same decision, whatever
-else they draw, and a pixel's numbers do not depend on the image size or on how the
-pixels are batched.
+else they draw, and a pixel's numbers do not depend on the image size, on how pixels
+are batched, or on which schedule (full-batch or slot refill) runs the paths.
+
+Why not ``jax.random.fold_in`` per pixel: that costs two hashes per draw and a vmap;
+one hash per draw with a precomputed stream table halves the generator's share of a
+path vertex, which we measured at about a third of the vertex's shading cost.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 
 import jax
 import jax.numpy as jnp
+from jax.extend.random import threefry2x32_p
 
 
 class Purpose(enum.IntEnum):
@@ -37,6 +45,32 @@ def base_key(seed: int | jax.Array) -> jax.Array:
     return jax.random.key(seed) if not isinstance(seed, jax.Array) or not jnp.issubdtype(seed.dtype, jax.dtypes.prng_key) else seed
 
 
+def _hash(k0, k1, x0, x1):
+    u32 = jnp.uint32
+    return threefry2x32_p.bind(
+        *(jnp.asarray(a).astype(u32) for a in jnp.broadcast_arrays(k0, k1, x0, x1))
+    )
+
+
+def _stream_key(key: jax.Array, stream, block) -> tuple[jax.Array, jax.Array]:
+    words = jax.random.key_data(base_key(key)).astype(jnp.uint32)
+    return _hash(words[0], words[1], stream, block)
+
+
+def _to_unit(bits: jax.Array) -> jax.Array:
+    # 23 random mantissa bits under exponent 0: a float in [1, 2), minus 1 -> [0, 1).
+    one = jax.lax.bitcast_convert_type((bits >> jnp.uint32(9)) | jnp.uint32(0x3F800000), jnp.float32)
+    return one - 1.0
+
+
+def _draw(k0, k1, pixels, sample, dim, extra_keys) -> jax.Array:
+    out = []
+    for block in range((dim + 1) // 2):
+        b0, b1 = (k0, k1) if block == 0 else extra_keys(block)
+        out.extend(_hash(b0, b1, pixels, sample))
+    return jnp.stack([_to_unit(w) for w in out[:dim]], axis=-1)
+
+
 def uniforms(
     key: jax.Array, sample: jax.Array | int, bounce: int, purpose: Purpose, pixels: jax.Array, dim: int
 ) -> jax.Array:
@@ -44,13 +78,41 @@ def uniforms(
 
     **Arguments:**
 
-    - `key`: the render's root key; `sample`: the sample index (traced is fine).
-    - `bounce`: path vertex index (0 = camera); `purpose`: a :class:`Purpose`.
+    - `key`: the render's root key; `sample`: the sample index, a scalar or (n,)
+      (traced is fine).
+    - `bounce`: path vertex index (0 = camera), a Python int; per-lane bounces go
+      through :class:`Streams`.  `purpose`: a :class:`Purpose`.
     - `pixels`: (n,) int32 pixel indices (row-major over the full film).
     - `dim`: numbers per pixel.
 
     **Returns:** (n, dim) float32.
     """
-    k = jax.random.fold_in(key, sample)
-    k = jax.random.fold_in(k, bounce * N_PURPOSES + int(purpose))
-    return jax.vmap(lambda p: jax.random.uniform(jax.random.fold_in(k, p), (dim,)))(pixels)
+    stream = bounce * N_PURPOSES + int(purpose)
+    k0, k1 = _stream_key(key, stream, 0)
+    return _draw(k0, k1, pixels, sample, dim, lambda block: _stream_key(key, stream, block))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Streams:
+    """The stream keys of bounces ``0 .. n_bounces - 1`` of a render, for paths whose
+    bounce differs per lane (the slot-refill schedule).  Draws equal
+    :func:`uniforms`' for the same (key, sample, bounce, purpose, pixel).  Build with
+    :meth:`of`."""
+
+    key: jax.Array
+    table: jax.Array  # (n_bounces * N_PURPOSES, 2) uint32: block-0 key of each stream
+
+    @staticmethod
+    def of(key: jax.Array, n_bounces: int) -> Streams:
+        streams = jnp.arange(n_bounces * N_PURPOSES, dtype=jnp.uint32)
+        k0, k1 = _stream_key(key, streams, 0)
+        return Streams(key=base_key(key), table=jnp.stack([k0, k1], axis=-1))
+
+    def uniforms(self, sample: jax.Array, bounce: jax.Array, purpose: Purpose, pixels: jax.Array, dim: int) -> jax.Array:
+        """(n, dim) uniforms; `sample`, `bounce`, `pixels` are (n,) (or scalars)."""
+        if dim > 2:
+            raise ValueError("Streams.uniforms draws at most 2 numbers per lane")
+        stream = jnp.asarray(bounce, jnp.int32) * N_PURPOSES + int(purpose)
+        row = self.table[jnp.clip(stream, 0, self.table.shape[0] - 1)]
+        return _draw(row[..., 0], row[..., 1], pixels, sample, dim, None)

@@ -75,6 +75,10 @@ class Emitters:
     - ``directional_direction`` (D, 3) unit, the way light travels;
       ``directional_irradiance`` (D, 3).
     - ``constant_radiance`` (3,): the sum of all constant environments.
+    - ``sphere_center`` (S, 3), ``sphere_radius`` (S,): emissive sphere shapes (each
+      a tessellated sphere whose vertices lie on that sphere), sampled for NEE by the
+      cone of directions they subtend; ``sphere_of_triangle`` (N,) int32: the sphere
+      light a triangle belongs to, -1 for none.
     """
 
     area_radiance: jax.Array | None = None
@@ -84,6 +88,9 @@ class Emitters:
     directional_direction: jax.Array | None = None
     directional_irradiance: jax.Array | None = None
     constant_radiance: jax.Array | None = None
+    sphere_center: jax.Array | None = None
+    sphere_radius: jax.Array | None = None
+    sphere_of_triangle: jax.Array | None = None
 
 
 @jax.tree_util.register_dataclass
@@ -226,6 +233,14 @@ def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, i
         fields["area_radiance"] = jnp.asarray(radiance, jnp.float32)
         fields["area_two_sided"] = jnp.asarray(two_sided)
         counts["area"] = len(emissive)
+        spheres = [m for m in emissive if m.sphere is not None]
+        if spheres:
+            owner = np.concatenate(
+                [np.full(len(m.faces), spheres.index(m) if m in spheres else -1) for m in desc.meshes]
+            )
+            fields["sphere_center"] = jnp.asarray([m.sphere[0] for m in spheres], jnp.float32)
+            fields["sphere_radius"] = jnp.asarray([m.sphere[1] for m in spheres], jnp.float32)
+            fields["sphere_of_triangle"] = jnp.asarray(owner, jnp.int32)
     by_kind = {k: [e for e in desc.emitters if e.kind == k] for k in EMITTER_KINDS}
     if by_kind["point"]:
         fields["point_position"] = jnp.asarray([e.params["position"] for e in by_kind["point"]], jnp.float32)

@@ -107,6 +107,9 @@ class MeshDesc:
     emitter: EmitterDesc | None  # an area emitter, or None
     source: str = ""  # file it came from ("" for built-ins)
     key: str = ""  # key path in the scene file, e.g. "shapes[3]"
+    # (center (3,), radius) of a sphere shape whose transform kept it a sphere: every
+    # vertex lies on it, so the mesh is inside it (sphere lights sample its cone).
+    sphere: tuple[tuple[float, float, float], float] | None = None
 
 
 @dataclasses.dataclass(frozen=True)

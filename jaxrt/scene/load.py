@@ -307,6 +307,7 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
             mat_key, f"material '{material.name}' uses a texture but {label} has no UVs"
         )
     return MeshDesc(
+        sphere=_bounding_sphere(mesh.vertices) if kind == "sphere" else None,
         name=name,
         vertices=mesh.vertices,
         faces=mesh.faces,
@@ -317,6 +318,18 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
         source=source,
         key=key,
     )
+
+
+def _bounding_sphere(vertices: np.ndarray):
+    """The sphere an icosphere's world-space vertices lie on, or None when its
+    transform (a non-uniform scale) made it an ellipsoid.  Icosphere vertices come
+    in antipodal pairs, so their mean is the centre."""
+    center = vertices.mean(axis=0)
+    distance = np.linalg.norm(vertices - center, axis=1)
+    radius = float(distance.max())
+    if not radius > 0 or float(distance.min()) < radius * (1 - 1e-6):
+        return None
+    return (tuple(float(c) for c in center), radius)
 
 
 def _emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
