@@ -5,6 +5,8 @@ Run:
     apt-get install libllvm19                # Mitsuba's LLVM back end
     DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 \\
         python experiments/bench_path.py [--spp 64] [--ref-spp 1024] [--size 256]
+    python experiments/bench_path.py --sweep-slots [--spp 32]   # jaxrt only
+    python experiments/bench_path.py --memory 1024 --spp 4      # jaxrt only, fresh process
 
 Both renderers draw the same scene: `scenes/cornell-box.yaml` is Mitsuba's
 `cornell_box()` (same geometry, colours and light), path traced to max depth 8 with
@@ -48,13 +50,58 @@ def mitsuba_scene(size: int):
     return mi.load_dict(d)
 
 
+def sweep_slots(args):
+    """jaxrt alone at 4096..32768 path slots per device (8192 again last, to show the
+    drift of a shared machine): best of two renders each."""
+    sys.path.insert(0, str(ROOT))
+    import jaxrt
+    from jaxrt import progressive
+    from jaxrt.integrators import path_refill
+
+    cs = jaxrt.load_scene(ROOT / "scenes" / "cornell-box.yaml", width=args.size, height=args.size)
+    print("| path slots per device | samples per call | compile (s) | render (s) | Msamples/s |")
+    print("|---|---|---|---|---|")
+    rows = []
+    for slots in (4096, 8192, 16384, 32768, 8192):
+        path_refill.PATH_SLOTS = slots
+        progressive._compiled.clear()
+        first = jaxrt.render(cs, spp=1, seed=0, progress=False)
+        t = min(jaxrt.render(cs, spp=args.spp, seed=s + 1, progress=False).render_seconds for s in range(2))
+        chunk = path_refill.samples_per_call(cs.spec, __import__("jax").local_device_count())
+        rows.append({"slots": slots, "samples_per_call": chunk, "compile_s": first.compile_seconds, "render_s": t})
+        print(f"| {slots} | {chunk} | {first.compile_seconds:.1f} | {t:.2f} | {args.size**2 * args.spp / t / 1e6:.3f} |", flush=True)
+    out = ROOT / "experiments" / "out"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_path_slots.json").write_text(json.dumps(rows, indent=2))
+
+
+def memory(args):
+    """Peak resident memory of the whole process rendering the Cornell box at
+    SIZE x SIZE (imports, scene, compilation and the render), with the spp given."""
+    sys.path.insert(0, str(ROOT))
+    import jaxrt
+
+    cs = jaxrt.load_scene(ROOT / "scenes" / "cornell-box.yaml", width=args.memory, height=args.memory)
+    r = jaxrt.render(cs, spp=args.spp, seed=1, progress=False)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    util = r.counters["vertices"] / r.counters["lane_slots"]
+    print(f"{args.memory}x{args.memory}, {args.spp} spp: compile {r.compile_seconds:.1f} s, render {r.render_seconds:.1f} s, "
+          f"peak RSS {rss:.0f} MB, slot utilisation {util:.2f}")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--spp", type=int, default=64)
     p.add_argument("--ref-spp", type=int, default=1024)
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--slots", type=int, default=None, help="path slots per device (default: jaxrt's)")
+    p.add_argument("--sweep-slots", action="store_true", help="only time jaxrt at several path-slot counts")
+    p.add_argument("--memory", type=int, metavar="SIZE", help="only: peak RSS of a SIZE x SIZE jaxrt render (run in a fresh process)")
     args = p.parse_args()
+    if args.sweep_slots:
+        return sweep_slots(args)
+    if args.memory:
+        return memory(args)
 
     import mitsuba as mi
 
@@ -94,6 +141,7 @@ def main():
         j_times.append(r.render_seconds)
         j_err.append(rel_mse(r.image, ref))
         rays = r.rays_traced
+        utilisation = r.counters["vertices"] / r.counters["lane_slots"]
     j_time, j_rel = min(j_times), float(np.mean(j_err))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     bias = float(np.mean(r.image) / np.mean(ref) - 1)
@@ -132,6 +180,8 @@ def main():
         "jaxrt_relmse": j_rel,
         "jaxrt_full_batch_schedule_s": fb_time,
         "slot_refill_speedup": fb_time / j_time,
+        "slot_lane_utilisation": utilisation,
+        "full_batch_lane_utilisation": r.counters["vertices"] / (args.spp * n_pix * cs.spec.max_depth),
         "path_slots": args.slots,
         "jaxrt_mean_relative_to_reference": bias,
         "mitsuba_render_s": m_time,
@@ -149,6 +199,7 @@ def main():
     print(f"| jaxrt ({row['jaxrt_devices']} devices) | {j_time:.2f} | {row['jaxrt_msamples_s']:.3f} | {j_rel:.2e} | {j_time * j_rel:.2e} |")
     print(f"| jaxrt full-batch schedule | {fb_time:.2f} | {samples / fb_time / 1e6:.3f} | | |")
     print(f"| Mitsuba 3 llvm_ad_rgb | {m_time:.2f} | {row['mitsuba_msamples_s']:.3f} | {m_rel:.2e} | {m_time * m_rel:.2e} |")
+    print(f"lane utilisation: slot schedule {utilisation:.2f}, full batch {row['full_batch_lane_utilisation']:.2f}")
     print(f"\ntime ratio at equal spp {row['time_ratio_equal_spp']:.1f}x, at equal error {row['time_ratio_equal_error']:.1f}x; "
           f"jaxrt compile {first.compile_seconds:.1f} s; mean brightness vs reference {bias:+.4f}")
     out = ROOT / "experiments" / "out"

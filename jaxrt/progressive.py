@@ -20,6 +20,7 @@ import numpy as np
 
 from jaxrt.camera import sample_primary_rays
 from jaxrt.integrators import INTEGRATORS
+from jaxrt.integrators import path_refill
 from jaxrt.integrators.path_refill import path_film, samples_per_call
 from jaxrt.sampling.rng import base_key
 from jaxrt.scene.compile import CompiledScene, Scene, SceneSpec
@@ -38,6 +39,9 @@ class RenderResult:
     - `rays_traced`: camera, shadow and bounce rays, all passes.
     - `interrupted`: True if stopped early (Ctrl-C); the image holds the passes done.
     - `rr_terminated`: paths ended by Russian roulette (path integrator), all passes.
+    - `counters`: every counter the passes reported, summed (the path tracer's
+      slot schedule adds ``vertices`` and ``lane_slots``: their ratio is the share
+      of shaded lanes that held a live path).
     """
 
     image: np.ndarray
@@ -49,6 +53,7 @@ class RenderResult:
     rays_traced: int
     interrupted: bool = False
     rr_terminated: int = 0
+    counters: dict = dataclasses.field(default_factory=dict)
 
     @property
     def variance(self) -> np.ndarray:
@@ -76,13 +81,13 @@ def _sample_pass(scene: Scene, spec: SceneSpec, key, sample, total, total_sq):
     return total + radiance, total_sq + radiance * radiance, counters
 
 
-def _refill_pass(scene: Scene, spec: SceneSpec, key, sample, n_samples, total, total_sq):
-    film, film_sq, counters = path_film(scene, spec, key, sample, n_samples)
+def _refill_pass(scene: Scene, spec: SceneSpec, slots: int, key, sample, n_samples, total, total_sq):
+    film, film_sq, counters = path_film(scene, spec, key, sample, n_samples, slots)
     return total + film, total_sq + film_sq, counters
 
 
 _jitted_pass = jax.jit(_sample_pass, static_argnums=1, donate_argnums=(4, 5))
-_jitted_refill_pass = jax.jit(_refill_pass, static_argnums=1, donate_argnums=(5, 6))
+_jitted_refill_pass = jax.jit(_refill_pass, static_argnums=(1, 2), donate_argnums=(6, 7))
 
 
 def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax.Array:
@@ -113,13 +118,18 @@ def _uses_refill(spec: SceneSpec) -> bool:
 
 
 def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float]:
+    """The compiled pass and its compile time (0 when cached).  The path tracer's
+    pass also depends on the path-slot count in force (PATH_SLOTS), a static value."""
     leaves, tree = jax.tree_util.tree_flatten((scene, args))
-    cache_key = (spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves), jax.local_device_count())
+    slots = path_refill.PATH_SLOTS if _uses_refill(spec) else None
+    cache_key = (spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves), jax.local_device_count(), slots)
     if cache_key in _compiled:
         return _compiled[cache_key], 0.0
     start = time.perf_counter()
-    jitted = _jitted_refill_pass if _uses_refill(spec) else _jitted_pass
-    compiled = jitted.lower(scene, spec, *args).compile()
+    if _uses_refill(spec):
+        compiled = _jitted_refill_pass.lower(scene, spec, slots, *args).compile()
+    else:
+        compiled = _jitted_pass.lower(scene, spec, *args).compile()
     _compiled[cache_key] = compiled
     return compiled, time.perf_counter() - start
 
@@ -129,7 +139,9 @@ def lower_pass(compiled_scene: CompiledScene):
     scene, spec = compiled_scene.scene, compiled_scene.spec
     zeros = jnp.zeros((spec.width * spec.height, 3), jnp.float32)
     if _uses_refill(spec):
-        return _jitted_refill_pass.lower(scene, spec, base_key(0), jnp.int32(0), jnp.int32(1), zeros, zeros)
+        return _jitted_refill_pass.lower(
+            scene, spec, path_refill.PATH_SLOTS, base_key(0), jnp.int32(0), jnp.int32(1), zeros, zeros
+        )
     return _jitted_pass.lower(scene, spec, base_key(0), jnp.int32(0), zeros, zeros)
 
 
@@ -182,6 +194,7 @@ def render(
 
         bar = tqdm(total=spp, unit="spp", desc="render", dynamic_ncols=True, leave=True)
     rays, rr_terminated, done, interrupted = 0, 0, 0, False
+    totals: dict = {}
     start = time.perf_counter()
     try:
         while done < spp:
@@ -192,6 +205,8 @@ def render(
                 total, total_sq, counters = run(scene.scene, key, jnp.int32(done), total, total_sq)
             rays += int(counters["rays"])  # also waits for the pass, so timing and progress are honest
             rr_terminated += int(counters.get("rr_terminated", 0))
+            for name, value in counters.items():
+                totals[name] = totals.get(name, 0) + int(value)
             done += take
             if bar is not None:
                 elapsed = max(time.perf_counter() - start, 1e-9)
@@ -218,5 +233,6 @@ def render(
         rays_traced=rays,
         interrupted=interrupted,
         rr_terminated=rr_terminated,
+        counters=totals,
     )
 

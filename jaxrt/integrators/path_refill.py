@@ -42,8 +42,9 @@ from jaxrt.scene.compile import Scene, SceneSpec
 # Path slots per device.  Each iteration costs about the same whatever the number of
 # live slots, and the loop's tail (the last paths ending while no work is left) costs
 # up to max_depth iterations at falling occupancy; with at least ~16 paths per slot
-# per call the tail stays a small share.  8192 was the best of 2048-32768 on the
-# Cornell box at 256x256 (experiments/bench_path.py --slots).
+# per call the tail stays a small share.  On the Cornell box at 256x256, 4096 to
+# 32768 slots all ran within the machine's noise of each other
+# (experiments/bench_path.py --sweep-slots); 8192 keeps memory modest.
 PATH_SLOTS = 8192
 PATHS_PER_SLOT = 16
 
@@ -83,12 +84,13 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
         return PathState.start(o, d, t_min, pixel, sample, active=live)
 
     def cond(carry):
-        state, _, _, next_position, _, _ = carry
+        state, _, _, next_position, _, _, _, _ = carry
         return (next_position < count) | jnp.any(state.active)
 
     def body(carry):
-        state, film, film_sq, next_position, rays, rr_dead = carry
+        state, film, film_sq, next_position, rays, rr_dead, vertices, iterations = carry
         owned = state.active
+        vertices = vertices + jnp.sum(owned.astype(jnp.int32))
         state, r, d = path_vertex(scene, spec, _LOCAL, streams, state)
         ended = owned & ~state.active
         at = jnp.where(ended, state.pixel, n_pix)  # n_pix is out of range: dropped
@@ -102,26 +104,31 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
             lambda a, b: jnp.where(free.reshape(free.shape + (1,) * (a.ndim - 1)), b, a), state, new
         )
         next_position = next_position + jnp.sum(free.astype(jnp.int32))
-        return state, film, film_sq, next_position, rays + r, rr_dead + d
+        return state, film, film_sq, next_position, rays + r, rr_dead + d, vertices, iterations + 1
 
     zeros = jnp.zeros((n_pix, 3), jnp.float32)
-    carry = (fresh(lane, lane < count), zeros, zeros, jnp.int32(slots), jnp.int32(0), jnp.int32(0))
-    _, film, film_sq, _, rays, rr_dead = lax.while_loop(cond, body, carry)
-    return film, film_sq, rays, rr_dead
+    i0 = jnp.int32(0)
+    carry = (fresh(lane, lane < count), zeros, zeros, jnp.int32(slots), i0, i0, i0, i0)
+    _, film, film_sq, _, rays, rr_dead, vertices, iterations = lax.while_loop(cond, body, carry)
+    # Lane utilisation = vertices / (iterations * slots): the share of shaded lanes
+    # that held a live path.
+    counters = {"rays": rays, "rr_terminated": rr_dead, "vertices": vertices, "lane_slots": iterations * slots}
+    return film, film_sq, counters
 
 
 def path_film(scene: Scene, spec: SceneSpec, key, sample0, n_samples, slots: int | None = None):
     """`n_samples` path-traced samples of every pixel, starting at sample index
     `sample0` (both traced): ``(sum (W H, 3), sum of squares (W H, 3), counters)``,
-    counters as the integrators report them (``rays``, ``rr_terminated``)."""
+    counters as the integrators report them (``rays``, ``rr_terminated``) plus
+    ``vertices`` (path vertices shaded) and ``lane_slots`` (iterations x slots,
+    summed over devices)."""
     n_items = jnp.asarray(n_samples, jnp.int32) * (spec.width * spec.height)
     sample0 = jnp.asarray(sample0, jnp.int32)
     mesh = host_mesh()
     m = 1 if mesh is None else mesh.size
     k = slots_for(spec, m, slots)
     if mesh is None:
-        film, film_sq, rays, rr_dead = _film_loop(scene, spec, key, sample0, jnp.int32(0), n_items, k)
-        return film, film_sq, {"rays": rays, "rr_terminated": rr_dead}
+        return _film_loop(scene, spec, key, sample0, jnp.int32(0), n_items, k)
     from jax.sharding import PartitionSpec as P
 
     def per_device(scene, key, sample0, n_items):
@@ -131,7 +138,7 @@ def path_film(scene: Scene, spec: SceneSpec, key, sample0, n_samples, slots: int
         out = _film_loop(scene, spec, key, sample0, first, count, k)
         return jax.tree_util.tree_map(lambda x: lax.psum(x, "rays"), out)
 
-    film, film_sq, rays, rr_dead = jax.shard_map(
+    return jax.shard_map(
         per_device,
         mesh=mesh,
         in_specs=(P(), P(), P(), P()),
@@ -141,4 +148,3 @@ def path_film(scene: Scene, spec: SceneSpec, key, sample0, n_samples, slots: int
         # per-device and replicated values, which the varying-axis check rejects.
         check_vma=False,
     )(scene, key, sample0, n_items)
-    return film, film_sq, {"rays": rays, "rr_terminated": rr_dead}

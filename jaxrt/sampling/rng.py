@@ -10,8 +10,8 @@ else they draw, and a pixel's numbers do not depend on the image size, on how pi
 are batched, or on which schedule (full-batch or slot refill) runs the paths.
 
 Why not ``jax.random.fold_in`` per pixel: that costs two hashes per draw and a vmap;
-one hash per draw with a precomputed stream table halves the generator's share of a
-path vertex, which we measured at about a third of the vertex's shading cost.
+one hash per draw with a precomputed stream table halves the generator's cost, and
+the hash is written out round by round (:func:`threefry2x32`) so XLA fuses it.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ import enum
 
 import jax
 import jax.numpy as jnp
-from jax.extend.random import threefry2x32_p
 
 
 class Purpose(enum.IntEnum):
@@ -45,11 +44,37 @@ def base_key(seed: int | jax.Array) -> jax.Array:
     return jax.random.key(seed) if not isinstance(seed, jax.Array) or not jnp.issubdtype(seed.dtype, jax.dtypes.prng_key) else seed
 
 
-def _hash(k0, k1, x0, x1):
+_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+
+
+def threefry2x32(k0, k1, x0, x1) -> tuple[jax.Array, jax.Array]:
+    """Threefry-2x32 with 20 rounds (Salmon et al. 2011), bit-identical to
+    ``jax.extend.random.threefry2x32_p``, written as plain uint32 operations.
+
+    Why not the primitive: on CPU JAX lowers it to a rolled loop (five trips of four
+    rounds), a `while` whose every trip writes the whole batch to memory; we
+    measured the five hashes of a path vertex at a third of its shading time.
+    Unrolled, the 20 rounds fuse into the consumer's elementwise loop."""
     u32 = jnp.uint32
-    return threefry2x32_p.bind(
-        *(jnp.asarray(a).astype(u32) for a in jnp.broadcast_arrays(k0, k1, x0, x1))
-    )
+    k0, k1, x0, x1 = (jnp.asarray(a).astype(u32) for a in jnp.broadcast_arrays(k0, k1, x0, x1))
+    ks = (k0, k1, k0 ^ k1 ^ u32(0x1BD11BDA))
+
+    def rotl(v, r):
+        return (v << u32(r)) | (v >> u32(32 - r))
+
+    x0 = x0 + ks[0]
+    x1 = x1 + ks[1]
+    for i in range(5):
+        for r in _ROTATIONS[i % 2]:
+            x0 = x0 + x1
+            x1 = rotl(x1, r) ^ x0
+        x0 = x0 + ks[(i + 1) % 3]
+        x1 = x1 + ks[(i + 2) % 3] + u32(i + 1)
+    return x0, x1
+
+
+def _hash(k0, k1, x0, x1):
+    return threefry2x32(k0, k1, x0, x1)
 
 
 def _stream_key(key: jax.Array, stream, block) -> tuple[jax.Array, jax.Array]:
