@@ -38,14 +38,17 @@ from jaxrt.lights import (
     ENVIRONMENT,
     POINT,
     SPHERE,
+    SPOT,
     light_pmf_of_sphere_triangle,
     light_pmf_of_triangle,
     sample_triangle,
-    select_light,
+    select_light_at,
+    selection_scale,
 )
 from jaxrt.lights.area import area_to_solid_angle_pdf, triangle_area
 from jaxrt.lights.environment import environment_pdf, sample_environment
 from jaxrt.lights.sphere import sample_sphere_cone, sphere_cone_pdf
+from jaxrt.lights.spot import spot_falloff
 from jaxrt.materials import albedo
 from jaxrt.sampling.rng import Purpose, Streams
 from jaxrt.sampling.warp import to_local, to_world
@@ -66,7 +69,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
         return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
     u_sel = streams.uniforms(sample, bounce, Purpose.LIGHT_SELECT, pixels, 1)[:, 0]
     u_pt = streams.uniforms(sample, bounce, Purpose.LIGHT_POINT, pixels, 2)
-    slot, pmf, _ = select_light(table, u_sel)
+    slot, pmf = select_light_at(table, scene.emitters, si.p, u_sel)
     kind = table.kind[slot]
     index = table.index[slot]
     emitters = scene.emitters
@@ -104,6 +107,26 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
             radiance = jnp.where(is_point[:, None], intensity / jnp.where(d2 > 0, d2, 1.0)[:, None], radiance)
             distance = jnp.where(is_point, dist, distance)
             direction = jnp.where(is_point[:, None], to_light / dist[:, None], direction)
+    if table.n_spot:
+        with jax.named_scope("emitter.spot"):
+            is_spot = kind == SPOT
+            j = jnp.clip(index, 0, emitters.spot_position.shape[0] - 1)
+            to_light = emitters.spot_position[j] - si.p
+            d2 = dot(to_light, to_light)
+            dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
+            wl = to_light / dist[:, None]
+            falloff = spot_falloff(
+                -dot(wl, emitters.spot_direction[j]),
+                emitters.spot_cos_inner[j],
+                emitters.spot_cos_outer[j],
+                emitters.spot_inner[j],
+                emitters.spot_outer[j],
+                emitters.spot_falloff[j],
+            )
+            le = emitters.spot_intensity[j] * (falloff / jnp.where(d2 > 0, d2, 1.0))[:, None]
+            radiance = jnp.where(is_spot[:, None], le, radiance)
+            distance = jnp.where(is_spot, dist, distance)
+            direction = jnp.where(is_spot[:, None], wl, direction)
     if table.n_directional:
         with jax.named_scope("emitter.directional"):
             is_dir = kind == DIRECTIONAL
@@ -253,13 +276,14 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             j = jnp.clip(scene.emitters.sphere_of_triangle[si.prim], 0, scene.emitters.sphere_radius.shape[0] - 1)
             cone = sphere_cone_pdf(s.prev_p, scene.emitters.sphere_center[j], scene.emitters.sphere_radius[j], d)
             p_nee = p_nee + light_pmf_of_sphere_triangle(table, si.prim) * lax.stop_gradient(cone)
+        p_nee = p_nee * selection_scale(table, scene.emitters, s.prev_p)
         w_hit = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_nee, False)
         w_hit = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_hit)
     else:
         w_hit = jnp.ones(n)
     radiance = radiance + jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
     if table is not None and table.n_environment:
-        p_env = table.environment_pmf() * environment_pdf(scene.emitters, d)
+        p_env = table.environment_pmf() * environment_pdf(scene.emitters, d) * selection_scale(table, scene.emitters, s.prev_p)
         w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False)
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
     else:

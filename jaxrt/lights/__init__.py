@@ -12,6 +12,7 @@ from jaxrt.lights.selection import (
     DIRECTIONAL,
     ENVIRONMENT,
     SPHERE,
+    SPOT,
     LIGHT_KIND_NAMES,
     POINT,
     REC709_LUMINANCE,
@@ -24,6 +25,8 @@ from jaxrt.lights.selection import (
     light_power,
     luminance,
     select_light,
+    select_light_at,
+    selection_scale,
 )
 
 __all__ = [
@@ -35,6 +38,7 @@ __all__ = [
     "DIRECTIONAL",
     "ENVIRONMENT",
     "SPHERE",
+    "SPOT",
     "LIGHT_KIND_NAMES",
     "POINT",
     "REC709_LUMINANCE",
@@ -47,4 +51,6 @@ __all__ = [
     "light_power",
     "luminance",
     "select_light",
+    "select_light_at",
+    "selection_scale",
 ]

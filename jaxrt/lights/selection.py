@@ -61,6 +61,7 @@ __all__ = [
     "DIRECTIONAL",
     "ENVIRONMENT",
     "SPHERE",
+    "SPOT",
     "LIGHT_KIND_NAMES",
     "REC709_LUMINANCE",
     "STRATEGIES",
@@ -79,9 +80,10 @@ POINT = 1
 DIRECTIONAL = 2
 ENVIRONMENT = 3
 SPHERE = 4
-LIGHT_KIND_NAMES = ("area", "point", "directional", "environment", "sphere")
+SPOT = 5
+LIGHT_KIND_NAMES = ("area", "point", "directional", "environment", "sphere", "spot")
 # The order of slots in a table (kind codes are indices into LIGHT_KIND_NAMES).
-_SLOT_ORDER = ("area", "point", "directional", "sphere", "environment")
+_SLOT_ORDER = ("area", "point", "spot", "directional", "sphere", "environment")
 
 REC709_LUMINANCE = (0.2126, 0.7152, 0.0722)
 STRATEGIES = ("power", "uniform")
@@ -122,11 +124,20 @@ class LightTable:
     n_environment: int = dataclasses.field(default=0, metadata=dict(static=True))
     n_sphere: int = dataclasses.field(default=0, metadata=dict(static=True))
     sphere_slot_of_triangle: Int[Array, " N"] | None = None
+    n_spot: int = dataclasses.field(default=0, metadata=dict(static=True))
+    # Without the spots: the distribution over the other slots and their slot numbers.
+    dist_other: DiscreteDistribution | None = None
+    other_slots: Int[Array, " M"] | None = None
 
     @property
     def size(self) -> int:
         """Number of slots L (static); 0 when the scene has no NEE-able lights."""
-        return self.n_area + self.n_point + self.n_directional + self.n_sphere + self.n_environment
+        return self.n_area + self.n_point + self.n_spot + self.n_directional + self.n_sphere + self.n_environment
+
+    @property
+    def spot_start(self) -> int:
+        """First spot slot (static)."""
+        return self.n_area + self.n_point
 
     def environment_pmf(self) -> Float[Array, ""]:
         """Selection probability of the environment slot (0 without one)."""
@@ -201,6 +212,16 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
     if emitters.point_intensity is not None:
         intensity = np.asarray(emitters.point_intensity, np.float64)
         out["point"] = (np.arange(len(intensity)), 4 * math.pi * np.maximum(luminance(intensity), 0))
+    if getattr(emitters, "spot_intensity", None) is not None:
+        from jaxrt.lights.spot import FALLOFF_CODES, spot_power
+
+        law_name = {code: name for name, code in FALLOFF_CODES.items()}
+        y = np.maximum(luminance(np.asarray(emitters.spot_intensity, np.float64)), 0)
+        inner = np.degrees(np.asarray(emitters.spot_inner, np.float64))
+        outer = np.degrees(np.asarray(emitters.spot_outer, np.float64))
+        laws = np.asarray(emitters.spot_falloff)
+        power = [spot_power(float(y[i]), float(inner[i]), float(outer[i]), law_name[int(laws[i])]) for i in range(len(y))]
+        out["spot"] = (np.arange(len(y)), np.asarray(power))
     if emitters.directional_irradiance is not None:
         irradiance = np.asarray(emitters.directional_irradiance, np.float64)
         r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
@@ -261,10 +282,16 @@ def build_light_table(
         sphere_slot = jnp.asarray(np.where(owner >= 0, slot_of_sphere[np.maximum(owner, 0)], -1), jnp.int32)
 
     dist = None
+    dist_other, other_slots = None, None
     if kind.size:
         if strategy == "uniform" or not w.sum() > 0:
             w = np.ones_like(w)
         dist = build_discrete(w)
+        if counts["spot"]:
+            others = np.flatnonzero(kind != SPOT)
+            if others.size and w[others].sum() > 0:
+                dist_other = build_discrete(w[others])
+                other_slots = jnp.asarray(others, jnp.int32)
     return LightTable(
         kind=jnp.asarray(kind, jnp.int32),
         index=jnp.asarray(index, jnp.int32),
@@ -277,6 +304,9 @@ def build_light_table(
         n_environment=counts["environment"],
         n_sphere=counts["sphere"],
         sphere_slot_of_triangle=sphere_slot,
+        n_spot=counts["spot"],
+        dist_other=dist_other,
+        other_slots=other_slots,
     )
 
 
@@ -348,3 +378,62 @@ def light_pmf_of_triangle(table: LightTable, triangle: Int[ArrayLike, "..."]) ->
     valid = (triangle >= 0) & (triangle < n)
     slot = jnp.where(valid, table.area_slot_of_triangle[jnp.clip(triangle, 0, n - 1)], -1)
     return light_pmf(table, slot)
+
+
+# ------------------------------------------------------------------ spots in view
+#
+# A spot lights only the points inside its outer cone, so choosing it elsewhere
+# wastes the sample.  With spots in the table the choice depends on the shading
+# point x: slot l keeps its weight pmf(l) times m_l(x), where m_l(x) = 1 for every
+# light but a spot, and for a spot 1 inside its outer cone and 0 outside, and the
+# weights are renormalised by W(x) = sum_l pmf(l) m_l(x).  A spot is therefore never
+# chosen where it contributes nothing, which is unbiased (its contribution there is
+# exactly 0), and every other light's probability at x is pmf(l) / W(x): MIS weights
+# of BSDF-sampled rays scale by :func:`selection_scale` at the vertex they left.
+
+
+def _spot_weights(table: LightTable, emitters, x):
+    """(n, S) weights pmf(s) m_s(x) of the spot slots, and (n,) W(x)."""
+    start, n_spot = table.spot_start, table.n_spot
+    pmf_spot = table.pmf[start : start + n_spot]
+    to_x = x[:, None, :] - emitters.spot_position[None]
+    dist = jnp.sqrt(jnp.maximum(jnp.sum(to_x * to_x, axis=-1), 1e-30))
+    cos = jnp.sum(to_x * emitters.spot_direction[None], axis=-1) / dist
+    covered = cos > emitters.spot_cos_outer[None]
+    w = jnp.where(covered, pmf_spot[None], 0.0)
+    p_other = jnp.maximum(1.0 - jnp.sum(pmf_spot), 0.0) if table.dist_other is not None else 0.0
+    return w, p_other + jnp.sum(w, axis=-1), p_other
+
+
+def selection_scale(table: LightTable, emitters, x) -> Float[Array, " n"]:
+    """1 / W(x) (n,): the factor by which the probability of choosing any non-spot
+    light at points `x` (n, 3) exceeds its table pmf; 1 without spots."""
+    if not table.n_spot:
+        return jnp.ones(x.shape[0], jnp.float32)
+    _, total, _ = _spot_weights(table, emitters, x)
+    return jnp.where(total > 0, 1.0 / jnp.where(total > 0, total, 1.0), 0.0)
+
+
+def select_light_at(table: LightTable, emitters, x, u):
+    """Choose a light slot for shading points `x` (n, 3) with uniforms `u` (n,):
+    ``(slot, pmf)``, where spots outside whose outer cone x lies are never chosen
+    (see above).  Without spots this is :func:`select_light`."""
+    if not table.n_spot:
+        slot, pmf, _ = select_light(table, u)
+        return slot, pmf
+    w, total, p_other = _spot_weights(table, emitters, x)
+    t = u * total
+    choose_other = t < p_other
+    if table.dist_other is not None:
+        u_other = jnp.clip(t / jnp.maximum(p_other, 1e-30), 0.0, 1.0 - 2.0**-24)
+        j_other, _, _ = sample_discrete(table.dist_other, u_other)
+        slot_other = table.other_slots[j_other]
+    else:
+        slot_other = jnp.zeros_like(t, jnp.int32)
+    cumulative = jnp.cumsum(w, axis=-1)
+    j_spot = jnp.minimum(jnp.sum((cumulative <= (t - p_other)[:, None]).astype(jnp.int32), axis=-1), table.n_spot - 1)
+    slot_spot = table.spot_start + j_spot
+    slot = jnp.where(choose_other, slot_other, slot_spot)
+    weight = jnp.where(choose_other, table.pmf[slot_other], jnp.take_along_axis(w, j_spot[:, None], axis=1)[:, 0])
+    pmf = jnp.where(total > 0, weight / jnp.where(total > 0, total, 1.0), 0.0)
+    return slot, pmf

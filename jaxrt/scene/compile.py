@@ -72,6 +72,10 @@ class Emitters:
     - ``area_radiance`` (N, 3): per-triangle emitted radiance (0 for non-emitters),
       ``area_two_sided`` (N,) bool.
     - ``point_position``, ``point_intensity`` (P, 3).
+    - ``spot_position``, ``spot_direction`` (unit axis), ``spot_intensity`` (S, 3);
+      ``spot_cos_inner``, ``spot_cos_outer``, ``spot_inner``, ``spot_outer`` (S,)
+      (half-angles in radians); ``spot_falloff`` (S,) int32 law code
+      (:mod:`jaxrt.lights.spot`).
     - ``directional_direction`` (D, 3) unit, the way light travels;
       ``directional_irradiance`` (D, 3).
     - ``constant_radiance`` (3,): the sum of all constant environments.
@@ -85,6 +89,14 @@ class Emitters:
     area_two_sided: jax.Array | None = None
     point_position: jax.Array | None = None
     point_intensity: jax.Array | None = None
+    spot_position: jax.Array | None = None
+    spot_direction: jax.Array | None = None
+    spot_intensity: jax.Array | None = None
+    spot_cos_inner: jax.Array | None = None
+    spot_cos_outer: jax.Array | None = None
+    spot_inner: jax.Array | None = None
+    spot_outer: jax.Array | None = None
+    spot_falloff: jax.Array | None = None
     directional_direction: jax.Array | None = None
     directional_irradiance: jax.Array | None = None
     constant_radiance: jax.Array | None = None
@@ -245,6 +257,21 @@ def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, i
     if by_kind["point"]:
         fields["point_position"] = jnp.asarray([e.params["position"] for e in by_kind["point"]], jnp.float32)
         fields["point_intensity"] = jnp.asarray([e.params["intensity"] for e in by_kind["point"]], jnp.float32)
+    if by_kind["spot"]:
+        from jaxrt.lights.spot import FALLOFF_CODES
+
+        spots = by_kind["spot"]
+        inner = np.radians([e.params["inner_angle"] for e in spots])
+        outer = np.radians([e.params["outer_angle"] for e in spots])
+        f32 = jnp.float32
+        fields["spot_position"] = jnp.asarray([e.params["position"] for e in spots], f32)
+        fields["spot_direction"] = jnp.asarray([e.params["direction"] for e in spots], f32)
+        fields["spot_intensity"] = jnp.asarray([e.params["intensity"] for e in spots], f32)
+        fields["spot_cos_inner"] = jnp.asarray(np.cos(inner), f32)
+        fields["spot_cos_outer"] = jnp.asarray(np.cos(outer), f32)
+        fields["spot_inner"] = jnp.asarray(inner, f32)
+        fields["spot_outer"] = jnp.asarray(outer, f32)
+        fields["spot_falloff"] = jnp.asarray([FALLOFF_CODES[e.params["falloff"]] for e in spots], jnp.int32)
     if by_kind["directional"]:
         d = np.asarray([e.params["direction"] for e in by_kind["directional"]], float)
         fields["directional_direction"] = jnp.asarray(d / np.linalg.norm(d, axis=-1, keepdims=True), jnp.float32)
@@ -255,7 +282,7 @@ def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, i
         fields["constant_radiance"] = jnp.asarray(
             np.sum([np.broadcast_to(e.params["radiance"], (3,)) for e in by_kind["constant"]], axis=0), jnp.float32
         )
-    for k in ("point", "directional", "constant"):
+    for k in ("point", "spot", "directional", "constant"):
         if by_kind[k]:
             counts[k] = len(by_kind[k])
     ordered = tuple((k, counts[k]) for k in EMITTER_KINDS if k in counts)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 MATERIAL_KINDS = ("diffuse", "conductor", "dielectric", "plastic")
-EMITTER_KINDS = ("area", "point", "directional", "constant")
+EMITTER_KINDS = ("area", "point", "spot", "directional", "constant")
 INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 
@@ -84,6 +84,10 @@ class EmitterDesc:
     - area: ``radiance`` (RGB), attached to a mesh; emits on the side its normal faces
       (both sides when ``two_sided``)
     - point: ``position`` (3,), ``intensity`` (RGB, W/sr)
+    - spot: ``position`` (3,), ``direction`` (3,, unit, the axis the light points
+      along), ``intensity`` (RGB, W/sr on the axis), ``inner_angle``, ``outer_angle``
+      (degrees from the axis: full intensity inside the inner cone, none outside the
+      outer one), ``falloff`` (``smoothstep`` or ``mitsuba``, see jaxrt.lights.spot)
     - directional: ``direction`` (3,, unit, the way the light travels), ``irradiance`` (RGB)
     - constant: ``radiance`` (RGB), an environment seen by every escaping ray
     """

@@ -72,10 +72,12 @@ SHAPE_EXTRA_KEYS = {
 }
 EMITTER_KEYS = {
     "point": ("type", "position", "intensity"),
+    "spot": ("type", "position", "direction", "intensity", "inner_angle", "outer_angle", "falloff"),
     "directional": ("type", "direction", "irradiance"),
     "constant": ("type", "radiance"),
 }
 MAX_SPHERE_SUBDIVISIONS = 8
+SPOT_FALLOFFS = ("smoothstep", "mitsuba")
 
 
 # --------------------------------------------------------------------------------------
@@ -346,12 +348,25 @@ def _emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
             _join(key, "type"), f"missing required key 'type' (one of {', '.join(EMITTER_KEYS)})"
         )
     kind = _choice(ctx, v["type"], _join(key, "type"), tuple(EMITTER_KEYS))
-    v = _mapping(ctx, v, key, EMITTER_KEYS[kind], EMITTER_KEYS[kind])
+    optional = ("falloff",)
+    v = _mapping(ctx, v, key, EMITTER_KEYS[kind], tuple(x for x in EMITTER_KEYS[kind] if x not in optional))
     k = lambda sub: _join(key, sub)  # noqa: E731
     if kind == "point":
         params = {
             "position": _vec3(ctx, v["position"], k("position")),
             "intensity": _rgb(ctx, v["intensity"], k("intensity")),
+        }
+    elif kind == "spot":
+        d = _vec3(ctx, v["direction"], k("direction"), nonzero=True)
+        outer = _number(ctx, v["outer_angle"], k("outer_angle"), lo=0.0, lo_open=True, hi=180.0)
+        inner = _number(ctx, v["inner_angle"], k("inner_angle"), lo=0.0, hi=outer)
+        params = {
+            "position": _vec3(ctx, v["position"], k("position")),
+            "direction": d / np.linalg.norm(d),
+            "intensity": _rgb(ctx, v["intensity"], k("intensity")),
+            "inner_angle": inner,
+            "outer_angle": outer,
+            "falloff": _choice(ctx, v.get("falloff", "smoothstep"), k("falloff"), SPOT_FALLOFFS),
         }
     elif kind == "directional":
         d = _vec3(ctx, v["direction"], k("direction"), nonzero=True)

@@ -1,0 +1,64 @@
+"""Spotlights: a point light whose intensity falls off away from its axis.
+
+A spot at position x_s with unit axis a, axis intensity I (W/sr) and half-angles
+theta_i <= theta_o (degrees from the axis in scene files) sends intensity
+I f(theta) in a direction at angle theta from a, with one of two falloff laws:
+
+- ``smoothstep`` (the default, as pbrt-v4's spotlight): with c = cos(theta),
+  f = smoothstep(cos theta_o, cos theta_i, c), i.e. t = (c - cos theta_o) /
+  (cos theta_i - cos theta_o) clamped to [0, 1] and f = t^2 (3 - 2 t): 1 inside the
+  inner cone, 0 outside the outer cone, C1-smooth in cos(theta) between.
+- ``mitsuba`` (Mitsuba 3's ``spot`` emitter, for imported scenes): linear in the
+  angle, f = (theta_o - theta) / (theta_o - theta_i) between the cones (1 inside the
+  inner cone, 0 outside the outer one), where Mitsuba calls theta_o
+  ``cutoff_angle`` and theta_i ``beam_width``.
+
+When theta_i == theta_o the beam has a hard edge (f = 1 inside, 0 outside).
+
+Power, for light selection: the integral of I f over the sphere, computed on the
+host by quadrature in theta (:func:`spot_power`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+SMOOTHSTEP = 0
+MITSUBA = 1
+FALLOFF_CODES = {"smoothstep": SMOOTHSTEP, "mitsuba": MITSUBA}
+
+
+def spot_falloff(cos_theta, cos_inner, cos_outer, inner, outer, law) -> jax.Array:
+    """f(theta) of spots, all arguments (n,): the cosine of the angle to the axis, the
+    cones' cosines and half-angles (radians), and the law code."""
+    hard = cos_inner <= cos_outer
+    t = jnp.clip((cos_theta - cos_outer) / jnp.where(hard, 1.0, cos_inner - cos_outer), 0.0, 1.0)
+    smooth = t * t * (3.0 - 2.0 * t)
+    theta = jnp.arccos(jnp.clip(cos_theta, -1.0, 1.0))
+    linear = jnp.clip((outer - theta) / jnp.where(outer > inner, outer - inner, 1.0), 0.0, 1.0)
+    f = jnp.where(law == MITSUBA, linear, smooth)
+    inside_inner = cos_theta >= cos_inner
+    inside_outer = cos_theta > cos_outer
+    return jnp.where(inside_inner & inside_outer | (hard & inside_outer), 1.0, jnp.where(inside_outer, f, 0.0))
+
+
+def spot_power(intensity_luminance: float, inner_deg: float, outer_deg: float, law: str) -> float:
+    """Luminous power estimate 2 pi I int_0^pi f(theta) sin(theta) dtheta (host)."""
+    theta = np.linspace(0.0, math.radians(outer_deg), 4097)
+    c = np.cos(theta)
+    f = np.asarray(
+        spot_falloff(
+            jnp.asarray(c, jnp.float32),
+            jnp.float32(math.cos(math.radians(inner_deg))),
+            jnp.float32(math.cos(math.radians(outer_deg))),
+            jnp.float32(math.radians(inner_deg)),
+            jnp.float32(math.radians(outer_deg)),
+            jnp.int32(FALLOFF_CODES[law]),
+        ),
+        np.float64,
+    )
+    return float(2 * math.pi * intensity_luminance * np.trapezoid(f * np.sin(theta), theta))
