@@ -1,0 +1,263 @@
+"""Equirectangular (latitude-longitude) environment light with importance sampling.
+
+Radiance arriving from direction ``d`` (W / (sr m^2), linear RGB) is read from a
+2:1 image at the direction's ``(u, v)``; ``u`` runs along the image width, ``v``
+down the image height, both in [0, 1).  Two conventions map directions to (u, v):
+
+``"mitsuba"`` (Mitsuba 3's ``envmap``), +Y up::
+
+    u = atan2(d.x, -d.z) / (2 pi)   wrapped to [0, 1)
+    v = acos(d.y) / pi
+    d = (sin(pi v) sin(2 pi u), cos(pi v), -sin(pi v) cos(2 pi u))
+
+``"lecture"`` (the course's azimuth -> u, elevation -> v mapping), with
+``u' = 2 u`` in [0, 2)::
+
+    theta = pi (u' - 1),  phi = pi v
+    D = (sin(phi) sin(theta), cos(phi), -sin(phi) cos(theta))
+    u' = 1 + atan2(D.x, -D.z) / pi,  v = acos(D.y) / pi
+
+  so ``u_lecture = u_mitsuba + 1/2 (mod 1)``: the same v, and u turned by half a
+  turn (the image's centre column looks along +Z in "lecture", along -Z in
+  "mitsuba").
+
+The polar angle is computed as ``atan2(sqrt(x^2 + z^2), y)`` rather than
+``acos(y)``: equal for unit vectors, accurate near the poles, and independent of
+the length of `d`.
+
+A map has its own frame: ``to_world`` (3x3 rotation, world <- map) places it in the
+scene, so a world direction is rotated by ``to_world^T`` before the lookup.
+
+Importance sampling (next event estimation) draws (u, v) from a piecewise-constant
+distribution over the pixels (:mod:`jaxrt.sampling.piecewise2d`) with weights
+``luminance * sin(theta at the pixel row's centre)``: the sine is the solid angle of
+a pixel per unit (u, v) area, so the weight is proportional to the pixel's power.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from jaxrt.lights.selection import REC709_LUMINANCE
+from jaxrt.sampling.piecewise2d import Piecewise2D, build_piecewise_2d, pdf_2d, sample_2d
+
+__all__ = [
+    "CONVENTIONS",
+    "direction_to_uv",
+    "uv_to_direction",
+    "EnvironmentMap",
+    "environment_map",
+    "load_environment_map",
+    "env_radiance",
+    "sample_env",
+    "env_pdf",
+    "PDF_FLOOR",
+    "sampling_weights",
+]
+
+CONVENTIONS = ("mitsuba", "lecture")
+
+# Relative floor on the sampling weight of every pixel with some radiance (any
+# channel > 0): its weight is at least PDF_FLOOR times the mean weight.  Without it a
+# pixel whose luminance is 0 or negative (colour channels of mixed sign) but which
+# still has radiance would have density 0, and NEE alone would miss it (biased).
+# Row-centre sines never vanish (the first row's centre is at theta = pi / (2H)), so
+# the pole rows are covered as well.  1e-4 costs at most 0.01 % of the samples.
+PDF_FLOOR = 1e-4
+
+_ONE_MINUS_EPS = float(np.nextafter(np.float32(1), np.float32(0)))
+# u offset of each convention from Mitsuba's.
+_U_OFFSET = {"mitsuba": 0.0, "lecture": 0.5}
+
+
+def _check_convention(convention: str) -> None:
+    if convention not in CONVENTIONS:
+        raise ValueError(f"unknown convention {convention!r}; expected one of {CONVENTIONS}")
+
+
+def direction_to_uv(d: Float[ArrayLike, "... 3"], convention: str = "mitsuba") -> Float[Array, "... 2"]:
+    """Map-frame directions (any positive length) -> (..., 2) ``(u, v)`` in [0, 1)."""
+    _check_convention(convention)
+    d = jnp.asarray(d, jnp.float32)
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    u = jnp.mod(jnp.arctan2(x, -z) * (0.5 / math.pi) + _U_OFFSET[convention], 1.0)
+    v = jnp.arctan2(jnp.sqrt(x * x + z * z), y) * (1.0 / math.pi)
+    # mod can return exactly 1.0 for tiny negative inputs in float32.
+    return jnp.stack([jnp.minimum(u, _ONE_MINUS_EPS), jnp.minimum(v, _ONE_MINUS_EPS)], axis=-1)
+
+
+def uv_to_direction(uv: Float[ArrayLike, "... 2"], convention: str = "mitsuba") -> Float[Array, "... 3"]:
+    """(..., 2) ``(u, v)`` -> (..., 3) unit map-frame directions (inverse of
+    :func:`direction_to_uv`)."""
+    _check_convention(convention)
+    uv = jnp.asarray(uv, jnp.float32)
+    azimuth = (2 * math.pi) * (uv[..., 0] - _U_OFFSET[convention])
+    polar = math.pi * uv[..., 1]
+    s = jnp.sin(polar)
+    return jnp.stack([s * jnp.sin(azimuth), jnp.cos(polar), -s * jnp.cos(azimuth)], axis=-1)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EnvironmentMap:
+    """An equirectangular environment light.
+
+    **Fields:**
+
+    - `image`: (H, W, 3) float32 linear RGB radiance, W / (sr m^2) before `scale`.
+    - `to_world`: (3, 3) float32 rotation, world <- map frame.
+    - `scale`: (3,) float32 factor on the radiance (a scalar is broadcast).
+    - `dist`: the (H, W) :class:`Piecewise2D` over (u, v) used by NEE.
+    - `convention`: static, ``"mitsuba"`` or ``"lecture"``.
+    """
+
+    image: Float[Array, "H W 3"]
+    to_world: Float[Array, "3 3"]
+    scale: Float[Array, " 3"]
+    dist: Piecewise2D
+    convention: str = dataclasses.field(default="mitsuba", metadata=dict(static=True))
+
+
+def sampling_weights(image: ArrayLike, scale: ArrayLike = 1.0) -> np.ndarray:
+    """(H, W) host-side NEE weights: ``luminance * sin(theta_row_centre)``, floored.
+
+    See :data:`PDF_FLOOR` for the floor on pixels with radiance.
+    """
+    img = np.asarray(image, np.float64) * np.broadcast_to(np.asarray(scale, np.float64), (3,))
+    h = img.shape[0]
+    lum = np.maximum(img @ np.asarray(REC709_LUMINANCE, np.float64), 0.0)
+    sin_theta = np.sin(math.pi * (np.arange(h) + 0.5) / h)
+    w = lum * sin_theta[:, None]
+    has_radiance = np.any(img > 0, axis=-1)
+    mean = w.mean()
+    if mean > 0:
+        w = np.where(has_radiance, np.maximum(w, PDF_FLOOR * mean), w)
+    return w
+
+
+def environment_map(
+    image: ArrayLike,
+    convention: str = "mitsuba",
+    to_world: ArrayLike | None = None,
+    scale: ArrayLike = 1.0,
+) -> EnvironmentMap:
+    """Build an :class:`EnvironmentMap` from a linear RGB (H, W, 3) image (host side).
+
+    **Arguments:**
+
+    - `image`: (H, W, 3) linear radiance, row 0 = top (v = 0, +Y in the map frame).
+    - `convention`: ``"mitsuba"`` or ``"lecture"`` (see the module docstring).
+    - `to_world`: (3, 3) rotation, world <- map frame; identity by default.
+    - `scale`: scalar or RGB factor on the radiance.
+    """
+    _check_convention(convention)
+    img = np.asarray(image, np.float32)
+    if img.ndim != 3 or img.shape[-1] != 3 or img.shape[0] < 1 or img.shape[1] < 1:
+        raise ValueError(f"image must be (H, W, 3), got {img.shape}")
+    if not np.all(np.isfinite(img)):
+        raise ValueError("image must be finite")
+    rot = np.eye(3) if to_world is None else np.asarray(to_world, np.float64)
+    if rot.shape != (3, 3) or not np.allclose(rot @ rot.T, np.eye(3), atol=1e-5):
+        raise ValueError("to_world must be a 3x3 rotation matrix")
+    scale3 = np.broadcast_to(np.asarray(scale, np.float32), (3,))
+    return EnvironmentMap(
+        image=jnp.asarray(img),
+        to_world=jnp.asarray(rot, jnp.float32),
+        scale=jnp.asarray(scale3),
+        dist=build_piecewise_2d(sampling_weights(img, scale3)),
+        convention=convention,
+    )
+
+
+def load_environment_map(path: str | os.PathLike, **kwargs) -> EnvironmentMap:
+    """Read an equirectangular .hdr or .exr and build it with :func:`environment_map`
+    (keyword arguments are passed on)."""
+    from jaxrt.image_io import read_exr, read_hdr
+
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext == ".hdr":
+        image = read_hdr(path)
+    elif ext == ".exr":
+        image = read_exr(path)[0]
+    else:
+        raise ValueError(f"unsupported environment map extension {ext!r}; expected .hdr or .exr")
+    return environment_map(image, **kwargs)
+
+
+def _to_map(env: EnvironmentMap, d: Array) -> Array:
+    # Row vectors: d_map = to_world^T d_world  <=>  d_map_row = d_row @ to_world.
+    return jnp.asarray(d, jnp.float32) @ env.to_world
+
+
+def _bilinear(image: Array, uv: Array) -> Array:
+    """Bilinear interpolation between pixel centres, wrapping in u, clamping in v."""
+    h, w = image.shape[:2]
+    x = uv[..., 0] * w - 0.5
+    y = uv[..., 1] * h - 0.5
+    x0 = jnp.floor(x)
+    y0 = jnp.floor(y)
+    fx = (x - x0)[..., None]
+    fy = (y - y0)[..., None]
+    x0 = x0.astype(jnp.int32)
+    y0 = y0.astype(jnp.int32)
+    xa, xb = jnp.mod(x0, w), jnp.mod(x0 + 1, w)
+    ya, yb = jnp.clip(y0, 0, h - 1), jnp.clip(y0 + 1, 0, h - 1)
+    top = image[ya, xa] * (1 - fx) + image[ya, xb] * fx
+    bottom = image[yb, xa] * (1 - fx) + image[yb, xb] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def env_radiance(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, "n 3"]:
+    """Radiance (n, 3), W / (sr m^2), arriving along world directions `d` (from the
+    environment towards the scene, looked up at the direction `d` points to)."""
+    uv = direction_to_uv(_to_map(env, d), env.convention)
+    return _bilinear(env.image, uv) * env.scale
+
+
+def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n"]:
+    """Density per steradian (n,) with which :func:`sample_env` picks world
+    directions `d` (for MIS of BSDF-sampled rays that escape).
+
+    Jacobian of (u, v) -> direction: the azimuth is 2 pi u and the polar angle
+    theta = pi v, so the solid angle element is
+    ``d omega = sin(theta) d theta d azimuth = sin(theta) (pi dv) (2 pi du)
+    = 2 pi^2 sin(theta) du dv``, hence ``pdf_omega = pdf_uv / (2 pi^2 sin(theta))``.
+    At the poles (sin(theta) = 0, a set of measure zero) the density is 0.
+    """
+    dm = _to_map(env, d)
+    uv = direction_to_uv(dm, env.convention)
+    norm = jnp.sqrt(jnp.sum(dm * dm, axis=-1))
+    # sin(theta) from the direction itself: exact near the poles, unlike sin(pi v).
+    sin_theta = jnp.sqrt(dm[..., 0] ** 2 + dm[..., 2] ** 2) / norm
+    ok = sin_theta > 0
+    pdf_uv = pdf_2d(env.dist, uv)
+    return jnp.where(ok, pdf_uv / ((2 * math.pi**2) * jnp.where(ok, sin_theta, 1.0)), 0.0)
+
+
+def sample_env(
+    env: EnvironmentMap, u: Float[ArrayLike, "n 2"]
+) -> tuple[Float[Array, "n 3"], Float[Array, "n 3"], Float[Array, " n"]]:
+    """Importance-sample directions towards the environment.
+
+    **Arguments:**
+
+    - `env`: the map.
+    - `u`: (n, 2) uniforms in [0, 1).
+
+    **Returns:** ``(direction, radiance, pdf)``: (n, 3) unit world directions, (n, 3)
+    radiance arriving along them (W / (sr m^2)), and (n,) density per steradian,
+    equal to :func:`env_pdf` of the returned directions (it is computed by it, so
+    the two agree bit for bit even on pixel boundaries).
+    """
+    uv, _ = sample_2d(env.dist, u)
+    # v = 0 exactly would be the pole itself (density 0); keep it a hair inside.
+    uv = uv.at[:, 1].set(jnp.maximum(uv[:, 1], 1e-7))
+    d = uv_to_direction(uv, env.convention) @ env.to_world.T
+    return d, env_radiance(env, d), env_pdf(env, d)

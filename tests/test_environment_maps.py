@@ -1,0 +1,412 @@
+"""Image-based environments: the 2-D piecewise-constant distribution, the
+equirectangular environment light (conventions, lookup, importance sampling), the
+cube-map skybox, and the tessellated sky.
+
+Two kinds of chi-square test are used.  The project's harness (``chi2_test``)
+integrates the pdf with Simpson's rule per histogram cell, which is accurate for
+smooth densities only: at a jump of ratio r between two cells it misassigns about
+r / (3 ires) of a cell, so for a grid with a 1e4-bright cell (or the real sun) the
+expected counts would be wrong, not the sampler.  For those piecewise-constant
+densities the expected count of each histogram cell is computed exactly (pdf at
+the cell centre times its measure; for the sphere, ``pdf * 2 pi^2 sin(theta)`` per
+(u, v) area, the Jacobian of the equirectangular map) and compared with the same
+pooled Pearson statistic (``pooled_chi2``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.stats
+
+from jaxrt.lights.cubemap import FACE_NAMES, cube_map, cube_radiance, direction_to_face_uv, load_cube_map
+from jaxrt.lights.envmap import (
+    direction_to_uv,
+    env_pdf,
+    env_radiance,
+    environment_map,
+    load_environment_map,
+    sample_env,
+    uv_to_direction,
+)
+from jaxrt.lights.tessellated_sky import tessellate_sky
+from jaxrt.sampling.piecewise2d import build_piecewise_2d, pdf_2d, sample_2d
+from jaxrt.testing import chi2_test, pdf_integral
+from jaxrt.testing.chi2 import pooled_chi2, sidak_significance
+
+DATA = "/work/shared/data"
+HILLY = os.path.join(DATA, "env", "hilly_terrain_01_1k.hdr")
+HUMUS = os.path.join(DATA, "cubemap", "humus_magnum")
+# chi-square tests in this module, for the Sidak correction.
+CHI2_TEST_COUNT = 5
+
+sample_2d_jit = jax.jit(sample_2d)
+pdf_2d_jit = jax.jit(pdf_2d)
+sample_env_jit = jax.jit(sample_env)
+env_pdf_jit = jax.jit(env_pdf)
+env_radiance_jit = jax.jit(env_radiance)
+cube_radiance_jit = jax.jit(cube_radiance)
+face_uv_jit = jax.jit(direction_to_face_uv)
+to_uv = {c: jax.jit(lambda d, c=c: direction_to_uv(d, c)) for c in ("mitsuba", "lecture")}
+to_dir = {c: jax.jit(lambda uv, c=c: uv_to_direction(uv, c)) for c in ("mitsuba", "lecture")}
+
+
+def _uniforms(n, seed):
+    return jnp.asarray(np.random.default_rng(seed).random((n, 2), dtype=np.float32))
+
+
+def _exact_p_value(observed, expected):
+    stat, dof, _, _ = pooled_chi2(observed, expected)
+    return float(scipy.stats.chi2.sf(stat, dof)) if math.isfinite(stat) and dof > 0 else 0.0
+
+
+def _unit(v):
+    v = np.asarray(v, np.float64)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+# ------------------------------------------------------------------ piecewise 2-D
+
+
+def test_piecewise_random_grid_chi2():
+    w = np.random.default_rng(1).random((8, 12)) + 0.1
+    dist = build_piecewise_2d(w)
+    # Histogram cells aligned with the grid, fine Simpson sub-grid; 300k samples keep
+    # the residual edge-integration error well below the counting noise.
+    result = chi2_test(
+        lambda u: sample_2d_jit(dist, u)[0],
+        lambda p: pdf_2d_jit(dist, p),
+        "square",
+        sample_count=300_000,
+        res=(24, 16),
+        ires=32,
+    )
+    assert result.passed(test_count=CHI2_TEST_COUNT), result.summary()
+
+
+def test_piecewise_bright_cell_and_zero_cells():
+    w = np.ones((16, 16))
+    w[5, 11] = 1e4
+    w[2, :] = 0.0  # a zero row
+    w[:, 3] = 0.0  # a zero column
+    dist = build_piecewise_2d(w)
+    n = 400_000
+    p, pdf = sample_2d_jit(dist, _uniforms(n, 2))
+    p, pdf = np.asarray(p), np.asarray(pdf)
+    assert np.all((p >= 0) & (p < 1))
+    col = np.floor(p[:, 0] * 16).astype(int)
+    row = np.floor(p[:, 1] * 16).astype(int)
+    assert not np.any(w[row, col] == 0), "a zero-weight cell was sampled"
+    np.testing.assert_allclose(pdf, np.asarray(pdf_2d_jit(dist, jnp.asarray(p))), rtol=0, atol=0)
+    observed = np.bincount(row * 16 + col, minlength=256).reshape(16, 16)
+    expected = n * w / w.sum()  # exact cell masses
+    p_value = _exact_p_value(observed, expected)
+    assert p_value > sidak_significance(0.01, CHI2_TEST_COUNT), p_value
+    # The bright cell holds 1e4 / (1e4 + 224) of the mass.
+    assert abs(observed[5, 11] / n - expected[5, 11] / n) < 0.005
+
+
+def test_piecewise_integrates_to_one_and_zero_fallback():
+    dist = build_piecewise_2d(np.random.default_rng(3).random((6, 10)))
+    assert abs(pdf_integral(lambda p: pdf_2d_jit(dist, p), "square", res=(60, 30), ires=8) - 1) < 1e-3
+    assert abs(float(jnp.mean(dist.pdf)) - 1) < 1e-6
+    uniform = build_piecewise_2d(np.zeros((4, 5)))
+    np.testing.assert_allclose(np.asarray(uniform.pdf), 1.0)
+    p, pdf = sample_2d_jit(uniform, _uniforms(1000, 4))
+    np.testing.assert_allclose(np.asarray(pdf), 1.0)
+
+
+# ------------------------------------------------------------------ conventions
+
+
+@pytest.mark.parametrize("convention", ["mitsuba", "lecture"])
+def test_conventions_round_trip(convention):
+    uv = np.random.default_rng(5).random((10_000, 2)).astype(np.float32)
+    uv[:, 1] = 0.001 + 0.998 * uv[:, 1]  # away from the poles, where u is undefined
+    back = np.asarray(to_uv[convention](to_dir[convention](jnp.asarray(uv))))
+    du = np.abs(back[:, 0] - uv[:, 0])
+    assert np.max(np.minimum(du, 1 - du)) < 1e-4
+    assert np.max(np.abs(back[:, 1] - uv[:, 1])) < 1e-4
+    d = _unit(np.random.default_rng(6).normal(size=(10_000, 3))).astype(np.float32)
+    again = np.asarray(to_dir[convention](to_uv[convention](jnp.asarray(d))))
+    assert np.max(np.abs(again - d)) < 1e-4
+
+
+def test_conventions_documented_values():
+    d = jnp.asarray([[0, 0, -1], [1, 0, 0], [0, 0, 1], [0, 1, 0]], jnp.float32)
+    m = np.asarray(to_uv["mitsuba"](d))
+    lec = np.asarray(to_uv["lecture"](d))
+    np.testing.assert_allclose(m[:3], [[0, 0.5], [0.25, 0.5], [0.5, 0.5]], atol=1e-6)
+    assert m[3, 1] == 0
+    # The lecture mapping is the Mitsuba one turned by half a turn in u.
+    np.testing.assert_allclose(np.mod(lec[:3, 0] - m[:3, 0], 1.0), 0.5, atol=1e-6)
+    np.testing.assert_allclose(lec[:, 1], m[:, 1], atol=1e-7)
+    # The lecture formulas as written: u' = 2u, theta = pi (u' - 1), phi = pi v.
+    uv = np.random.default_rng(7).random((100, 2))
+    theta, phi = math.pi * (2 * uv[:, 0] - 1), math.pi * uv[:, 1]
+    expected = np.stack([np.sin(phi) * np.sin(theta), np.cos(phi), -np.sin(phi) * np.cos(theta)], -1)
+    np.testing.assert_allclose(np.asarray(to_dir["lecture"](jnp.asarray(uv, jnp.float32))), expected, atol=1e-5)
+
+
+# ------------------------------------------------------------------ environment map
+
+
+def _smooth_map(h=32, w=64):
+    """Smooth colours, dark towards the poles (see test_env_chi2_sphere_domain)."""
+    v = (np.arange(h) + 0.5) / h
+    u = (np.arange(w) + 0.5) / w
+    uu, vv = np.meshgrid(u, v)
+    lobe = 1.0 + 2.0 * np.exp(-((uu - 0.3) ** 2 + (vv - 0.4) ** 2) / 0.05)
+    base = lobe * np.sin(math.pi * vv) ** 2
+    return np.stack([base, 0.8 * base, 0.5 * base + 0.1 * np.sin(math.pi * vv) ** 2], -1)
+
+
+def test_env_chi2_sphere_domain():
+    # A smooth map whose pole rows are dark: the density per steradian is then
+    # smooth on the sphere (the harness integrates it accurately), whereas a bright
+    # pole row has a 1 / sin(theta) peak at the pole that Simpson cannot resolve.
+    # The harness's sphere has its poles on +-Z; the map's are on +-Y, so turn the
+    # map's +Y to world +Z (90 degrees about +X) to put the poles on the poles.
+    y_to_z = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    env = environment_map(_smooth_map(), convention="lecture", to_world=y_to_z)
+    result = chi2_test(
+        lambda u: sample_env_jit(env, u)[0],
+        lambda d: env_pdf_jit(env, d),
+        "sphere",
+        sample_count=500_000,
+        # Fine cells: the density still steps at every pixel row, which Simpson
+        # integrates to ~2e-3 at (32, 16) x 16 but ~4e-4 at (64, 64) x 16.
+        res=(64, 64),
+        ires=16,
+    )
+    assert result.passed(test_count=CHI2_TEST_COUNT), result.summary()
+
+
+@pytest.fixture(scope="module")
+def hilly_full():
+    return load_environment_map(HILLY)
+
+
+def _downsample(img, f):
+    h, w, _ = img.shape
+    return img.reshape(h // f, f, w // f, f, 3).mean(axis=(1, 3))
+
+
+def _exact_env_chi2(env, n, seed):
+    """Exact chi-square of sample_env over the map's own pixels (see module doc)."""
+    h, w = env.dist.shape
+    d, _, pdf = sample_env_jit(env, _uniforms(n, seed))
+    uv = np.asarray(to_uv[env.convention](d @ env.to_world))
+    col = np.clip(np.floor(uv[:, 0] * w).astype(int), 0, w - 1)
+    row = np.clip(np.floor(uv[:, 1] * h).astype(int), 0, h - 1)
+    observed = np.bincount(row * w + col, minlength=h * w).reshape(h, w)
+    uu, vv = np.meshgrid((np.arange(w) + 0.5) / w, (np.arange(h) + 0.5) / h)
+    centres = np.stack([uu.ravel(), vv.ravel()], -1).astype(np.float32)
+    dirs = to_dir[env.convention](jnp.asarray(centres)) @ env.to_world.T
+    pdf_c = np.asarray(env_pdf_jit(env, dirs), np.float64).reshape(h, w)
+    mass = pdf_c * 2 * math.pi**2 * np.sin(math.pi * vv) / (h * w)
+    return _exact_p_value(observed, n * mass), float(mass.sum()), np.asarray(d), np.asarray(pdf)
+
+
+def test_env_chi2_hilly_downsampled(hilly_full):
+    img = _downsample(np.asarray(hilly_full.image), 8)  # 64 x 128, sun kept
+    rot = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])
+    env = environment_map(img, to_world=rot)
+    p_value, total, d, pdf = _exact_env_chi2(env, 400_000, 8)
+    assert p_value > sidak_significance(0.01, CHI2_TEST_COUNT), p_value
+    assert abs(total - 1) < 1e-4
+    assert np.all(pdf > 0) and np.all(np.isfinite(pdf))
+    np.testing.assert_allclose(np.linalg.norm(d, axis=-1), 1, atol=1e-5)
+    # The same map without rotation, the lecture convention and the Simpson harness
+    # integral on the sphere (the map is not smooth, so only a loose tolerance).
+    y_to_z = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # map poles on the harness's
+    env2 = environment_map(img, convention="lecture", to_world=y_to_z)
+    p2, total2, _, _ = _exact_env_chi2(env2, 200_000, 9)
+    assert p2 > sidak_significance(0.01, CHI2_TEST_COUNT), p2
+    assert abs(pdf_integral(lambda x: env_pdf_jit(env2, x), "sphere", res=(128, 64), ires=8) - 1) < 2e-2
+
+
+def test_env_sample_pdf_equals_env_pdf():
+    env = environment_map(_smooth_map(16, 32) + 0.01, scale=[2.0, 1.0, 0.5])
+    d, radiance, pdf = sample_env_jit(env, _uniforms(20_000, 10))
+    np.testing.assert_array_equal(np.asarray(pdf), np.asarray(env_pdf_jit(env, d)))
+    np.testing.assert_allclose(np.asarray(radiance), np.asarray(env_radiance_jit(env, d)), rtol=1e-6)
+    # The pole rows (weak but positive radiance) have positive density.
+    poles = jnp.asarray([[0, 1, 0.001], [0.001, -1, 0]], jnp.float32)
+    assert np.all(np.asarray(env_pdf_jit(env, poles)) > 0)
+
+
+def test_env_floor_covers_pixels_with_radiance():
+    img = np.zeros((8, 16, 3), np.float32)
+    img[3, 5] = [1e4, 1e4, 1e4]
+    img[0, 0] = [1e-8, 0, 0]  # tiny radiance in the pole row
+    img[6, 9] = [0.5, -0.5, 0.0]  # luminance < 0 but some radiance
+    env = environment_map(img)
+    pdf = np.asarray(env.dist.pdf)
+    assert pdf[0, 0] > 0 and pdf[6, 9] > 0 and pdf[3, 5] > 0
+    assert np.count_nonzero(pdf) == 3
+
+
+def test_env_rotation_looks_up_rotated_direction():
+    img = np.random.default_rng(11).random((32, 64, 3)).astype(np.float32)
+    c, s = 0.0, 1.0  # 90 degrees about +Y: x -> -z, z -> x
+    rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    plain = environment_map(img)
+    turned = environment_map(img, to_world=rot)
+    d = _unit(np.random.default_rng(12).normal(size=(2000, 3))).astype(np.float32)
+    world = (d @ rot.T).astype(np.float32)
+    np.testing.assert_allclose(
+        np.asarray(env_radiance_jit(turned, world)), np.asarray(env_radiance_jit(plain, d)), atol=1e-4
+    )
+    np.testing.assert_allclose(np.asarray(env_pdf_jit(turned, world)), np.asarray(env_pdf_jit(plain, d)), rtol=1e-3)
+    # Concretely: the map's -Z (u = 0) ends up at world -X.
+    np.testing.assert_allclose(
+        np.asarray(env_radiance_jit(turned, jnp.asarray([[-1.0, 0, 0]]))),
+        np.asarray(env_radiance_jit(plain, jnp.asarray([[0, 0, -1.0]]))),
+        atol=1e-5,
+    )
+
+
+def test_env_bilinear_lookup():
+    img = np.zeros((4, 8, 3), np.float32)
+    img[1, 0] = 1.0
+    img[1, 7] = 3.0
+    env = environment_map(img, scale=2.0)
+    # u = 0 lies half way between the centres of columns 7 and 0 (wrap), v at row 1.
+    d = to_dir["mitsuba"](jnp.asarray([[0.0, 1.5 / 4]], jnp.float32))
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, d)), [[4.0, 4.0, 4.0]], rtol=1e-4)
+    # Scaling a direction changes nothing.
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, 7.0 * d)), [[4.0, 4.0, 4.0]], rtol=1e-4)
+
+
+def test_env_constant_map_is_uniform():
+    env = environment_map(np.full((512, 1024, 3), 0.7, np.float32))
+    target = 1 / (4 * math.pi)
+    # At pixel centres: exactly the uniform density (up to the midpoint rule on
+    # sum(sin theta), ~(pi / H)^2 / 24).
+    uu, vv = np.meshgrid((np.arange(0, 1024, 7) + 0.5) / 1024, (np.arange(512) + 0.5) / 512)
+    centres = to_dir["mitsuba"](jnp.asarray(np.stack([uu.ravel(), vv.ravel()], -1), jnp.float32))
+    np.testing.assert_allclose(np.asarray(env_pdf_jit(env, centres)), target, rtol=1e-3)
+    # Anywhere with sin(theta) > 0.5: inside a row the density goes as
+    # sin(theta_centre) / sin(theta), within (pi / 2H) cot(theta) of uniform.
+    d = _unit(np.random.default_rng(13).normal(size=(50_000, 3)))
+    d = d[np.abs(d[:, 1]) < math.sqrt(0.75)].astype(np.float32)
+    np.testing.assert_allclose(np.asarray(env_pdf_jit(env, d)), target, rtol=1e-2)
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, d)), 0.7, rtol=1e-5)
+
+
+def test_env_hilly_sun_gets_its_share(hilly_full):
+    env = hilly_full
+    img = np.asarray(env.image, np.float64)
+    lum = img @ np.array([0.2126, 0.7152, 0.0722])
+    h, w = lum.shape
+    sun = lum > 0.01 * lum.max()  # the sun's disc and its immediate glow
+    power = lum * np.sin(math.pi * (np.arange(h) + 0.5) / h)[:, None]
+    sun_power_share = power[sun].sum() / power.sum()
+    d, _, pdf = sample_env_jit(env, _uniforms(200_000, 14))
+    uv = np.asarray(to_uv["mitsuba"](d))
+    col = np.clip(np.floor(uv[:, 0] * w).astype(int), 0, w - 1)
+    row = np.clip(np.floor(uv[:, 1] * h).astype(int), 0, h - 1)
+    sample_share = sun[row, col].mean()
+    solid_angle_share = (np.sin(math.pi * (np.arange(h) + 0.5) / h)[:, None] * sun).sum() * 2 * math.pi**2 / (h * w) / (4 * math.pi)
+    print(
+        f"hilly sun: {sun.sum()} pixels, {solid_angle_share:.2e} of the sphere, "
+        f"{sun_power_share:.3f} of the power, {sample_share:.3f} of the samples"
+    )
+    assert abs(sample_share - sun_power_share) < 0.01
+    assert sample_share > 0.2
+    assert sample_share > 1000 * solid_angle_share
+
+
+# ------------------------------------------------------------------ cube map
+
+
+def test_cube_face_centres():
+    axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.float32)
+    face, st = face_uv_jit(jnp.asarray(axes))
+    np.testing.assert_array_equal(np.asarray(face), np.arange(6))
+    np.testing.assert_allclose(np.asarray(st), 0.5, atol=1e-7)
+    # Orientation: the side faces' first row looks up, +Y's first row towards -Z.
+    _, st_up = face_uv_jit(jnp.asarray([[1, 0.5, 0], [0, 1, -0.5]], jnp.float32))
+    assert np.asarray(st_up)[:, 1].max() < 0.5
+
+
+def test_cube_constant_faces_and_scale_invariance():
+    colours = np.random.default_rng(15).random((6, 3)).astype(np.float32)
+    cube = cube_map(np.broadcast_to(colours[:, None, None, :], (6, 4, 4, 3)))
+    d = _unit(np.random.default_rng(16).normal(size=(5000, 3))).astype(np.float32)
+    major = np.argmax(np.abs(d), axis=1)
+    face = 2 * major + (np.take_along_axis(d, major[:, None], 1)[:, 0] < 0)
+    np.testing.assert_allclose(np.asarray(cube_radiance_jit(cube, d)), colours[face], rtol=1e-6)
+    factor = np.random.default_rng(17).uniform(1e-3, 1e3, size=(5000, 1)).astype(np.float32)
+    np.testing.assert_allclose(
+        np.asarray(cube_radiance_jit(cube, d * factor)), np.asarray(cube_radiance_jit(cube, d)), rtol=1e-6
+    )
+
+
+@pytest.fixture(scope="module")
+def humus():
+    return load_cube_map(HUMUS, flip_sides=True)
+
+
+def test_cube_humus_orientation(humus):
+    faces = np.asarray(humus.faces)
+    assert faces.shape == (6, 512, 512, 3) and faces.max() <= 1.0
+    lum = faces @ np.array([0.2126, 0.7152, 0.0722])
+    blue = faces[..., 2].mean(axis=(1, 2)) / faces.sum(-1).mean(axis=(1, 2))
+    up, down = FACE_NAMES.index("posy"), FACE_NAMES.index("negy")
+    assert lum[up].mean() > lum[down].mean()
+    assert blue[up] > blue[down]
+    # Directions just above the horizon are bluer than just below, on every side.
+    rng = np.random.default_rng(18)
+    az = rng.uniform(0, 2 * math.pi, 4000)
+    for elev, sign in ((0.3, 1), (-0.3, -1)):
+        d = np.stack([np.cos(az), np.full_like(az, elev), np.sin(az)], -1).astype(np.float32)
+        rgb = np.asarray(cube_radiance_jit(humus, d))
+        ratio = (rgb[:, 2] / rgb.sum(-1)).mean()
+        if sign > 0:
+            above = ratio
+        else:
+            below = ratio
+    assert above > below
+    # Same value for any positive multiple of a direction (no camera position).
+    d = _unit(rng.normal(size=(1000, 3))).astype(np.float32)
+    np.testing.assert_allclose(
+        np.asarray(cube_radiance_jit(humus, 50.0 * d)), np.asarray(cube_radiance_jit(humus, d)), atol=1e-5
+    )
+
+
+# ------------------------------------------------------------------ tessellated sky
+
+
+def test_tessellated_constant_map():
+    env = environment_map(np.full((16, 32, 3), [0.2, 0.5, 1.5], np.float32))
+    dirs, radiance, solid_angle = tessellate_sky(env, subdivisions=2)
+    assert dirs.shape == (320, 3, 3) and radiance.shape == (320, 3)
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=-1), 1, atol=1e-12)
+    np.testing.assert_allclose(radiance, np.broadcast_to([0.2, 0.5, 1.5], radiance.shape), rtol=1e-5)
+    assert abs(solid_angle.sum() / (4 * math.pi) - 1) < 5e-3
+
+
+def test_tessellated_bright_direction():
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    d0 = _unit(np.asarray(sphere.vertices)[np.asarray(sphere.faces)[200]].mean(axis=0))
+    h, w = 128, 256
+    uu, vv = np.meshgrid((np.arange(w) + 0.5) / w, (np.arange(h) + 0.5) / h)
+    dirs = np.asarray(to_dir["mitsuba"](jnp.asarray(np.stack([uu.ravel(), vv.ravel()], -1), jnp.float32)))
+    near = (dirs @ d0 > math.cos(math.radians(2.0))).reshape(h, w)
+    img = np.where(near[..., None], 1000.0, 1.0).astype(np.float32) * np.ones(3, np.float32)
+    tri, radiance, solid_angle = tessellate_sky(environment_map(img), subdivisions=3)
+    assert tri.shape[0] == 1280
+    assert abs(solid_angle.sum() / (4 * math.pi) - 1) < 5e-3
+    brightest = int(np.argmax(radiance[:, 1]))
+    centroid = _unit(tri[brightest].mean(axis=0))
+    assert centroid @ d0 > math.cos(math.radians(1.0))
+    assert radiance[brightest, 1] > 10 * np.median(radiance[:, 1])
