@@ -34,11 +34,20 @@ def load_scene(
     return compile_scene(desc, leaf_size=leaf_size)
 
 
-def save_image(path: str | Path, result, *, scene_file: str = "", exposure: float = 0.0) -> None:
+def save_image(
+    path: str | Path,
+    result,
+    *,
+    scene_file: str = "",
+    exposure: float = 0.0,
+    transfer: str = "srgb",
+    gamma: float = 2.2,
+) -> None:
     """Write a :class:`~jaxrt.progressive.RenderResult`: EXR (linear float32, with spp,
-    seed, timings and the scene in its header) or PNG (sRGB-encoded, `exposure` in
-    stops)."""
+    seed, timings and the scene in its header) or PNG, encoded by `transfer`
+    (``"srgb"``: the IEC 61966-2-1 piecewise curve; ``"gamma"``: x^(1/`gamma`);
+    ``"linear"``: none) after `exposure` in stops."""
     from jaxrt.image_io import write_image
 
     meta = dict(result.metadata(), scene=str(scene_file))
-    write_image(path, result.image, meta, exposure=exposure)
+    write_image(path, result.image, meta, exposure=exposure, transfer=transfer, gamma=gamma)

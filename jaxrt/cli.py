@@ -21,6 +21,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {value}")
+    return value
+
+
 def _int(text: str) -> int:
     try:
         return int(text)
@@ -53,6 +63,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=_positive_int, help="film height in pixels")
     r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops (default 0)")
     r.add_argument(
+        "--transfer", choices=("srgb", "gamma", "linear"), default="srgb",
+        help="PNG encoding: the sRGB curve (default), a pure power 1/GAMMA, or none",
+    )
+    r.add_argument("--gamma", type=_positive_float, default=2.2, help="exponent for --transfer gamma (default 2.2)")
+    r.add_argument(
         "--set", dest="overrides", action="append", type=_assignment, default=[], metavar="KEY=VALUE",
         help="override any scene key, e.g. --set camera.fov=30 --set integrator.type=normals",
     )
@@ -74,7 +89,9 @@ def _render(args) -> int:
     )
     result = jaxrt.render(scene, seed=args.seed, progress=not args.quiet)
     try:
-        jaxrt.save_image(out, result, scene_file=args.scene, exposure=args.exposure)
+        jaxrt.save_image(
+            out, result, scene_file=args.scene, exposure=args.exposure, transfer=args.transfer, gamma=args.gamma
+        )
     except OSError as e:
         raise JaxrtInputError(f"cannot write the image: {e.strerror or e}", file=str(out)) from None
     spec = scene.spec

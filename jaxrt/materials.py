@@ -65,10 +65,13 @@ def pack_materials(
     def texture_id(v) -> int:
         if not isinstance(v, TextureDesc):
             return -1
-        if v.file not in tex_index:
-            tex_index[v.file] = len(textures)
+        # One atlas entry per decoded image: a file decoded two ways (sRGB and
+        # linear, say) is two textures.
+        key = (v.file, id(v.pixels))
+        if key not in tex_index:
+            tex_index[key] = len(textures)
             textures.append(v)
-        return tex_index[v.file]
+        return tex_index[key]
 
     def rgb(v) -> np.ndarray:
         return np.ones(3) if isinstance(v, TextureDesc) else np.broadcast_to(np.asarray(v, float), (3,))

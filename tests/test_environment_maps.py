@@ -39,11 +39,11 @@ from jaxrt.sampling.piecewise2d import build_piecewise_2d, pdf_2d, sample_2d
 from jaxrt.testing import chi2_test, pdf_integral
 from jaxrt.testing.chi2 import pooled_chi2, sidak_significance
 
-DATA = "/work/shared/data"
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenes", "lights")
 HILLY = os.path.join(DATA, "env", "hilly_terrain_01_1k.hdr")
-HUMUS = os.path.join(DATA, "cubemap", "humus_magnum")
+HUMUS = os.path.join(DATA, "cubemap")
 # chi-square tests in this module, for the Sidak correction.
-CHI2_TEST_COUNT = 5
+CHI2_TEST_COUNT = 6
 
 sample_2d_jit = jax.jit(sample_2d)
 pdf_2d_jit = jax.jit(pdf_2d)
@@ -410,3 +410,42 @@ def test_tessellated_bright_direction():
     centroid = _unit(tri[brightest].mean(axis=0))
     assert centroid @ d0 > math.cos(math.radians(1.0))
     assert radiance[brightest, 1] > 10 * np.median(radiance[:, 1])
+
+
+def test_tessellated_sky_sampler_follows_its_exact_density():
+    """The tessellated sky as a NEE sampler (triangle by average power, then uniform
+    on the flat triangle, projected): chi-square of its directions against the exact
+    density, which integrates to 1; its sampled density equals the exact one; and
+    the tabulated MIS density equals the exact one at most directions."""
+    from jaxrt.lights.tessellated_sky import (
+        sample_tessellated_sky,
+        tessellated_sky_mis_pdf,
+        tessellated_sky_pdf,
+        tessellated_sky_sampler,
+    )
+
+    image = np.ones((16, 32, 3), np.float32)
+    image[2:5, 20:24] = 50.0  # a bright patch: triangles of very different power
+    sky = tessellated_sky_sampler(environment_map(image), subdivisions=2)
+
+    def sample(u):
+        return sample_tessellated_sky(sky, u[:, 2], u[:, :2])[0]
+
+    def pdf(d):
+        return jnp.asarray(tessellated_sky_pdf(sky, np.asarray(d)), jnp.float32)
+
+    # The density jumps at every triangle edge (neighbours differ up to 50x in power),
+    # which the harness's Simpson cell integrals only resolve on a fine sub-grid:
+    # at ires 8 or 16 the expected counts are off by more than the noise of 4e5
+    # samples (we measured p ~ 1e-10); at 32 they are not, and the grid total is
+    # within 1e-3 of 1 (3e-3 allowed; the exact integral is checked by Monte Carlo below).
+    result = chi2_test(jax.jit(sample), pdf, "sphere", sample_count=400_000, res=(32, 16), ires=32, sample_dim=3)
+    assert result.passed(test_count=CHI2_TEST_COUNT, integral_tolerance=3e-3), result.summary()
+    u = jnp.asarray(np.random.default_rng(5).random((2000, 3)), jnp.float32)
+    d, density = jax.jit(lambda u: sample_tessellated_sky(sky, u[:, 2], u[:, :2]))(u)
+    np.testing.assert_allclose(np.asarray(density), tessellated_sky_pdf(sky, np.asarray(d)), rtol=2e-4)
+    # Monte Carlo integral of the exact density over the sphere: uniform directions.
+    g = np.random.default_rng(6).normal(size=(400_000, 3))
+    assert np.mean(tessellated_sky_pdf(sky, g)) * 4 * np.pi == pytest.approx(1.0, abs=5e-3)
+    close = np.abs(np.asarray(tessellated_sky_mis_pdf(sky, d)) / np.asarray(density) - 1) < 0.05
+    assert close.mean() > 0.8  # nearest-cell table: off only near triangle edges

@@ -759,7 +759,7 @@ def test_point_emitter_on_a_shape(tmp_path):
 
 def test_two_constant_emitters(tmp_path):
     emitters = [{"type": "constant", "radiance": 1}, {"type": "constant", "radiance": 2}]
-    load_error(write(tmp_path, minimal(emitters=emitters)), "emitters[1]", "at most one constant")
+    load_error(write(tmp_path, minimal(emitters=emitters)), "emitters[1]", "at most one environment")
 
 
 def test_duplicate_shape_names(tmp_path):

@@ -89,11 +89,12 @@ def test_tiny_far_sphere_cone_is_finite_and_points_at_it():
 
 def test_environment_samples_follow_their_density():
     emitters = Emitters(constant_radiance=jnp.asarray([0.5, 1.0, 2.0], jnp.float32))
-    sample = jax.jit(lambda u: sample_environment(emitters, u)[0])
-    pdf = jax.jit(lambda d: environment_pdf(emitters, d))
+    sample = jax.jit(lambda u: sample_environment(emitters, "uniform", u, u[:, 0])[0])
+    pdf = jax.jit(lambda d: environment_pdf(emitters, "uniform", d))
     result = chi2_test(sample, pdf, "sphere", sample_count=500_000, res=(32, 16))
     assert result.passed(test_count=CHI2_TEST_COUNT), result.summary()
-    d, radiance, density = sample_environment(emitters, jnp.full((2, 2), 0.3))
+    d, radiance, density, density_mis = sample_environment(emitters, "uniform", jnp.full((2, 2), 0.3), jnp.zeros(2))
+    np.testing.assert_array_equal(np.asarray(density), np.asarray(density_mis))
     np.testing.assert_allclose(np.asarray(radiance), [[0.5, 1.0, 2.0]] * 2)
     np.testing.assert_allclose(np.asarray(density), 1 / (4 * math.pi), rtol=1e-6)
 

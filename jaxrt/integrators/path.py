@@ -23,6 +23,7 @@ weight.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -38,6 +39,7 @@ from jaxrt.lights import (
     ENVIRONMENT,
     POINT,
     SPHERE,
+    PROJECTOR,
     SPOT,
     light_pmf_of_sphere_triangle,
     light_pmf_of_triangle,
@@ -48,6 +50,8 @@ from jaxrt.lights import (
 from jaxrt.lights.area import area_to_solid_angle_pdf, triangle_area
 from jaxrt.lights.environment import environment_pdf, sample_environment
 from jaxrt.lights.sphere import sample_sphere_cone, sphere_cone_pdf
+from jaxrt.lights.ies import candela_local
+from jaxrt.lights.projector import projector_intensity
 from jaxrt.lights.spot import spot_falloff
 from jaxrt.materials import albedo
 from jaxrt.sampling.rng import Purpose, Streams
@@ -96,37 +100,59 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
             density = jnp.where(is_area, pdf_sa, density)
             distance = jnp.where(is_area, dist, distance)
             direction = jnp.where(is_area[:, None], wl, direction)
+    def positional(selected, position, intensity_along):
+        """A delta light at `position` (n, 3) for the `selected` lanes: radiance
+        intensity / d^2, the light's distance and the direction towards it;
+        `intensity_along(w)` gives the intensity (n, 3) the light sends along w
+        (from the light towards the shading point)."""
+        nonlocal radiance, distance, direction
+        to_light = position - si.p
+        d2 = dot(to_light, to_light)
+        dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
+        wl = to_light / dist[:, None]
+        le = intensity_along(-wl) / jnp.where(d2 > 0, d2, 1.0)[:, None]
+        radiance = jnp.where(selected[:, None], le, radiance)
+        distance = jnp.where(selected, dist, distance)
+        direction = jnp.where(selected[:, None], wl, direction)
+
     if table.n_point:
         with jax.named_scope("emitter.point"):
-            is_point = kind == POINT
-            pos = emitters.point_position[jnp.minimum(index, emitters.point_position.shape[0] - 1)]
-            to_light = pos - si.p
-            d2 = dot(to_light, to_light)
-            dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
-            intensity = emitters.point_intensity[jnp.minimum(index, emitters.point_intensity.shape[0] - 1)]
-            radiance = jnp.where(is_point[:, None], intensity / jnp.where(d2 > 0, d2, 1.0)[:, None], radiance)
-            distance = jnp.where(is_point, dist, distance)
-            direction = jnp.where(is_point[:, None], to_light / dist[:, None], direction)
+            j = jnp.minimum(index, emitters.point_position.shape[0] - 1)
+
+            def point_intensity(w):
+                intensity = emitters.point_intensity[j]
+                if emitters.point_ies is None:
+                    return intensity
+                with jax.named_scope("emitter.ies"):
+                    # The profile's candela along w, in light space.
+                    local = jnp.einsum("nij,nj->ni", emitters.point_ies_frame[j], w)
+                    profile = jnp.ones(w.shape[0])
+                    for light, table_j in enumerate(emitters.point_ies):
+                        if table_j is not None:
+                            profile = jnp.where(j == light, candela_local(table_j, local), profile)
+                    return intensity * profile[:, None]
+
+            positional(kind == POINT, emitters.point_position[j], point_intensity)
     if table.n_spot:
         with jax.named_scope("emitter.spot"):
-            is_spot = kind == SPOT
             j = jnp.clip(index, 0, emitters.spot_position.shape[0] - 1)
-            to_light = emitters.spot_position[j] - si.p
-            d2 = dot(to_light, to_light)
-            dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
-            wl = to_light / dist[:, None]
-            falloff = spot_falloff(
-                -dot(wl, emitters.spot_direction[j]),
-                emitters.spot_cos_inner[j],
-                emitters.spot_cos_outer[j],
-                emitters.spot_inner[j],
-                emitters.spot_outer[j],
-                emitters.spot_falloff[j],
-            )
-            le = emitters.spot_intensity[j] * (falloff / jnp.where(d2 > 0, d2, 1.0))[:, None]
-            radiance = jnp.where(is_spot[:, None], le, radiance)
-            distance = jnp.where(is_spot, dist, distance)
-            direction = jnp.where(is_spot[:, None], wl, direction)
+
+            def spot_intensity(w):
+                falloff = spot_falloff(
+                    dot(w, emitters.spot_direction[j]),
+                    emitters.spot_cos_inner[j],
+                    emitters.spot_cos_outer[j],
+                    emitters.spot_inner[j],
+                    emitters.spot_outer[j],
+                    emitters.spot_falloff[j],
+                )
+                return emitters.spot_intensity[j] * falloff[:, None]
+
+            positional(kind == SPOT, emitters.spot_position[j], spot_intensity)
+    if table.n_projector:
+        with jax.named_scope("emitter.projector"):
+            for j, proj in enumerate(emitters.projectors):
+                positional((kind == PROJECTOR) & (index == j), proj.position, functools.partial(projector_intensity, proj))
     if table.n_directional:
         with jax.named_scope("emitter.directional"):
             is_dir = kind == DIRECTIONAL
@@ -146,10 +172,13 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
             distance = jnp.where(is_sphere, jnp.inf, distance)
             direction = jnp.where(is_sphere[:, None], lax.stop_gradient(wl), direction)
     is_env = kind == ENVIRONMENT
+    density_mis = None
     if table.n_environment:
         with jax.named_scope("emitter.environment"):
-            wl, le, pdf_sa = sample_environment(emitters, u_pt)
+            u_choice = streams.uniforms(sample, bounce, Purpose.LIGHT_COMPONENT, pixels, 1)[:, 0]
+            wl, le, pdf_sa, pdf_mis = sample_environment(emitters, table.environment_strategy, u_pt, u_choice)
             radiance = jnp.where(is_env[:, None], le, radiance)
+            density_mis = jnp.where(is_env, lax.stop_gradient(pdf_mis), density)
             density = jnp.where(is_env, pdf_sa, density)
             distance = jnp.where(is_env, jnp.inf, distance)
             direction = jnp.where(is_env[:, None], wl, direction)
@@ -157,10 +186,15 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
     wo_local = to_local(direction, frame_n)
     f, pdf_bsdf = eval_bsdf(scene, spec, si.material, si.uv, wi_local, wo_local)
     density = lax.stop_gradient(density)
+    density_mis = density if density_mis is None else lax.stop_gradient(density_mis)
     p_nee = pmf * density
     # Delta lights (point, directional) cannot be found by BSDF sampling: weight 1.
     w = mis_weight(
-        scene.integrator["mis"], scene.integrator["mis_beta"], p_nee, jnp.where(is_area | is_env | is_sphere, pdf_bsdf, 0.0), True
+        scene.integrator["mis"],
+        scene.integrator["mis_beta"],
+        pmf * density_mis,
+        jnp.where(is_area | is_env | is_sphere, pdf_bsdf, 0.0),
+        True,
     )
     usable = valid & (p_nee > 0) & jnp.any(f > 0, axis=-1) & jnp.any(radiance > 0, axis=-1) & (w > 0)
     # Shadow ray from the side of the surface the light is on.
@@ -283,7 +317,11 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         w_hit = jnp.ones(n)
     radiance = radiance + jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
     if table is not None and table.n_environment:
-        p_env = table.environment_pmf() * environment_pdf(scene.emitters, d) * selection_scale(table, scene.emitters, s.prev_p)
+        p_env = (
+            table.environment_pmf()
+            * environment_pdf(scene.emitters, table.environment_strategy, d)
+            * selection_scale(table, scene.emitters, s.prev_p)
+        )
         w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False)
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
     else:

@@ -85,11 +85,14 @@ def emitted(scene: Scene, spec: SceneSpec, si: Interaction) -> jax.Array:
 
 
 def background(scene: Scene, spec: SceneSpec, direction: jax.Array) -> jax.Array:
-    """Radiance (n, 3) arriving along escaped rays (constant environments only, so far)."""
-    if "constant" not in spec.emitter_kinds:
+    """Radiance (n, 3) arriving along escaped rays from the environment, if any."""
+    kinds = [k for k in ("constant", "envmap", "skybox") if k in spec.emitter_kinds]
+    if not kinds:
         return jnp.zeros(direction.shape, jnp.float32)
-    with jax.named_scope("emitter.constant"):
-        return jnp.broadcast_to(scene.emitters.constant_radiance, direction.shape)
+    from jaxrt.lights.environment import environment_radiance
+
+    with jax.named_scope(f"emitter.{kinds[0]}"):
+        return environment_radiance(scene.emitters, direction)
 
 
 def spawn_offset(si: Interaction) -> jax.Array:

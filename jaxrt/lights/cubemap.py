@@ -76,7 +76,7 @@ def load_cube_map(folder: str | os.PathLike, flip_sides: bool = False, scale: Ar
 
     - `folder`: directory with the six face images (all S x S).
     - `flip_sides`: flip the four side faces (+-X, +-Z) vertically.  The Humus
-      faces shipped with magnum (``/work/shared/data/cubemap/humus_magnum``) store
+      faces shipped with magnum (``scenes/lights/cubemap``) store
       them upside down (sky in the bottom rows); pass ``True`` for those, so that
       their top row looks up as the OpenGL convention wants.  The +-Y faces are
       stored in the OpenGL orientation already and are never flipped.

@@ -1,11 +1,21 @@
-"""Environment light for next event estimation: directions towards the sky.
+"""The environment as a light: radiance of escaping rays, and NEE directions.
 
-A constant environment of radiance L (the sum of a scene's constant emitters) is
-sampled uniformly over the sphere, density 1/(4 pi) per steradian.  Every direction
-carries the same radiance, so no other density over directions alone does better
-for every shading point; cosine weighting would, but its density would depend on
-the shading point's normal, which a BSDF-sampled ray that escapes would then have to
-carry for its MIS weight.  Image-based environments bring their own distribution.
+A scene has at most one environment: a constant radiance, an equirectangular map
+(:mod:`jaxrt.lights.envmap`) or a cube-map skybox (:mod:`jaxrt.lights.cubemap`).
+NEE samples it with one of three strategies (``integrator.env_sampling``):
+
+- ``uniform``: directions uniform over the sphere, density 1/(4 pi) per sr; the
+  constant environment's (every direction carries the same radiance, and a density
+  that also followed the shading normal would have to be carried by every escaping
+  BSDF-sampled ray for its MIS weight);
+- ``importance``: an equirectangular map's pixels in proportion to luminance x
+  sin(theta), with the exact density (:func:`jaxrt.lights.envmap.sample_env`);
+- ``tessellated``: the lecture's tessellated sky, used to choose directions
+  (:mod:`jaxrt.lights.tessellated_sky`); MIS weights then use its tabulated
+  density on both sides, which keeps them a partition of unity.
+
+Each sampler returns the exact density (the NEE estimate divides by it) and the
+density its MIS weight uses (equal to it except for ``tessellated``).
 """
 
 from __future__ import annotations
@@ -16,16 +26,47 @@ import jax.numpy as jnp
 from jaxrt.sampling.warp import square_to_uniform_sphere, square_to_uniform_sphere_pdf
 
 
-def sample_environment(emitters, u: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
-    """Directions towards the environment for (n, 2) uniforms: ``(direction (n, 3)
-    unit, radiance (n, 3) arriving along it, density (n,) per steradian)``."""
+def environment_radiance(emitters, direction: jax.Array) -> jax.Array:
+    """Radiance (n, 3) arriving along `direction` (n, 3, unit) from the environment."""
+    if emitters.envmap is not None:
+        from jaxrt.lights.envmap import env_radiance
+
+        return env_radiance(emitters.envmap, direction)
+    if emitters.skybox is not None:
+        from jaxrt.lights.cubemap import cube_radiance
+
+        return cube_radiance(emitters.skybox, direction)
+    return jnp.broadcast_to(emitters.constant_radiance, direction.shape)
+
+
+def sample_environment(emitters, strategy: str, u: jax.Array, u_choice: jax.Array):
+    """Directions towards the environment for (n, 2) and (n,) uniforms:
+    ``(direction (n, 3) unit, radiance (n, 3), density (n,), mis density (n,))``,
+    densities per steradian."""
+    if strategy == "importance":
+        from jaxrt.lights.envmap import sample_env
+
+        direction, radiance, pdf = sample_env(emitters.envmap, u)
+        return direction, radiance, pdf, pdf
+    if strategy == "tessellated":
+        from jaxrt.lights.tessellated_sky import sample_tessellated_sky, tessellated_sky_mis_pdf
+
+        direction, pdf = sample_tessellated_sky(emitters.sky_sampler, u_choice, u)
+        return direction, environment_radiance(emitters, direction), pdf, tessellated_sky_mis_pdf(emitters.sky_sampler, direction)
     direction = square_to_uniform_sphere(u)
-    radiance = jnp.broadcast_to(emitters.constant_radiance, direction.shape)
-    return direction, radiance, square_to_uniform_sphere_pdf(direction)
+    pdf = square_to_uniform_sphere_pdf(direction)
+    return direction, environment_radiance(emitters, direction), pdf, pdf
 
 
-def environment_pdf(emitters, direction: jax.Array) -> jax.Array:
-    """Density per steradian (n,) with which :func:`sample_environment` picks
-    `direction` (n, 3), for the MIS weight of BSDF-sampled rays that escape."""
-    del emitters
+def environment_pdf(emitters, strategy: str, direction: jax.Array) -> jax.Array:
+    """The density (n,) an MIS weight uses for an escaping ray's `direction` (n, 3)
+    (see :func:`sample_environment`)."""
+    if strategy == "importance":
+        from jaxrt.lights.envmap import env_pdf
+
+        return env_pdf(emitters.envmap, direction)
+    if strategy == "tessellated":
+        from jaxrt.lights.tessellated_sky import tessellated_sky_mis_pdf
+
+        return tessellated_sky_mis_pdf(emitters.sky_sampler, direction)
     return square_to_uniform_sphere_pdf(direction)

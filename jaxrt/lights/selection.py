@@ -62,6 +62,7 @@ __all__ = [
     "ENVIRONMENT",
     "SPHERE",
     "SPOT",
+    "PROJECTOR",
     "LIGHT_KIND_NAMES",
     "REC709_LUMINANCE",
     "STRATEGIES",
@@ -81,9 +82,10 @@ DIRECTIONAL = 2
 ENVIRONMENT = 3
 SPHERE = 4
 SPOT = 5
-LIGHT_KIND_NAMES = ("area", "point", "directional", "environment", "sphere", "spot")
+PROJECTOR = 6
+LIGHT_KIND_NAMES = ("area", "point", "directional", "environment", "sphere", "spot", "projector")
 # The order of slots in a table (kind codes are indices into LIGHT_KIND_NAMES).
-_SLOT_ORDER = ("area", "point", "spot", "directional", "sphere", "environment")
+_SLOT_ORDER = ("area", "point", "spot", "projector", "directional", "sphere", "environment")
 
 REC709_LUMINANCE = (0.2126, 0.7152, 0.0722)
 STRATEGIES = ("power", "uniform")
@@ -125,6 +127,9 @@ class LightTable:
     n_sphere: int = dataclasses.field(default=0, metadata=dict(static=True))
     sphere_slot_of_triangle: Int[Array, " N"] | None = None
     n_spot: int = dataclasses.field(default=0, metadata=dict(static=True))
+    n_projector: int = dataclasses.field(default=0, metadata=dict(static=True))
+    # How NEE samples the environment slot: "uniform", "importance" or "tessellated".
+    environment_strategy: str = dataclasses.field(default="uniform", metadata=dict(static=True))
     # Without the spots: the distribution over the other slots and their slot numbers.
     dist_other: DiscreteDistribution | None = None
     other_slots: Int[Array, " M"] | None = None
@@ -132,7 +137,9 @@ class LightTable:
     @property
     def size(self) -> int:
         """Number of slots L (static); 0 when the scene has no NEE-able lights."""
-        return self.n_area + self.n_point + self.n_spot + self.n_directional + self.n_sphere + self.n_environment
+        return (
+            self.n_area + self.n_point + self.n_spot + self.n_projector + self.n_directional + self.n_sphere + self.n_environment
+        )
 
     @property
     def spot_start(self) -> int:
@@ -179,6 +186,22 @@ def _scene_radius(vertices: np.ndarray) -> float:
     return 0.5 * float(np.linalg.norm(flat.max(0) - flat.min(0)))
 
 
+def _environment_mean_luminance(emitters) -> float | None:
+    """Mean luminance of the environment's radiance over the sphere, or None."""
+    if getattr(emitters, "constant_radiance", None) is not None:
+        return float(luminance(np.asarray(emitters.constant_radiance, np.float64).reshape(3)))
+    if getattr(emitters, "envmap", None) is not None:
+        env = emitters.envmap
+        image = np.asarray(env.image, np.float64) * np.asarray(env.scale, np.float64)
+        h = image.shape[0]
+        sin_theta = np.sin((np.arange(h) + 0.5) / h * math.pi)
+        return float(np.average(luminance(image).mean(axis=1), weights=sin_theta))
+    if getattr(emitters, "skybox", None) is not None:
+        cube = emitters.skybox
+        return float(luminance(np.asarray(cube.faces, np.float64) * np.asarray(cube.scale, np.float64)).mean())
+    return None
+
+
 def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Host-side power estimates of every light NEE can sample (see the module docstring).
 
@@ -211,7 +234,10 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
             out["area"] = (emissive, power[emissive])
     if emitters.point_intensity is not None:
         intensity = np.asarray(emitters.point_intensity, np.float64)
-        out["point"] = (np.arange(len(intensity)), 4 * math.pi * np.maximum(luminance(intensity), 0))
+        factor = 1.0
+        if getattr(emitters, "point_flux_factor", None) is not None:
+            factor = np.asarray(emitters.point_flux_factor, np.float64)
+        out["point"] = (np.arange(len(intensity)), 4 * math.pi * np.maximum(luminance(intensity), 0) * factor)
     if getattr(emitters, "spot_intensity", None) is not None:
         from jaxrt.lights.spot import FALLOFF_CODES, spot_power
 
@@ -222,14 +248,18 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
         laws = np.asarray(emitters.spot_falloff)
         power = [spot_power(float(y[i]), float(inner[i]), float(outer[i]), law_name[int(laws[i])]) for i in range(len(y))]
         out["spot"] = (np.arange(len(y)), np.asarray(power))
+    if getattr(emitters, "projectors", None) is not None:
+        from jaxrt.lights.projector import projector_power
+
+        out["projector"] = (np.arange(len(emitters.projectors)), np.asarray([projector_power(p) for p in emitters.projectors]))
     if emitters.directional_irradiance is not None:
         irradiance = np.asarray(emitters.directional_irradiance, np.float64)
         r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
         out["directional"] = (np.arange(len(irradiance)), math.pi * r * r * np.maximum(luminance(irradiance), 0))
-    if getattr(emitters, "constant_radiance", None) is not None:
-        radiance = np.asarray(emitters.constant_radiance, np.float64).reshape(3)
+    mean_radiance = _environment_mean_luminance(emitters)
+    if mean_radiance is not None:
         r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
-        out["environment"] = (np.zeros(1, np.int64), np.array([4 * math.pi**2 * r * r * max(float(luminance(radiance)), 0.0)]))
+        out["environment"] = (np.zeros(1, np.int64), np.array([4 * math.pi**2 * r * r * max(mean_radiance, 0.0)]))
     return out
 
 
@@ -239,6 +269,7 @@ def build_light_table(
     strategy: Literal["power", "uniform"] = "power",
     *,
     scene_radius: float | None = None,
+    environment_strategy: str = "uniform",
 ) -> LightTable:
     """Build the light-selection table of a scene (host side, not jittable).
 
@@ -305,8 +336,10 @@ def build_light_table(
         n_sphere=counts["sphere"],
         sphere_slot_of_triangle=sphere_slot,
         n_spot=counts["spot"],
+        n_projector=counts["projector"],
         dist_other=dist_other,
         other_slots=other_slots,
+        environment_strategy=environment_strategy,
     )
 
 

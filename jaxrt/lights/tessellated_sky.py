@@ -8,16 +8,21 @@ integrator can sample like area lights (or sum in closed form for diffuse
 surfaces).  The price is blur: detail smaller than a triangle (a sun) is smeared
 over its triangle.
 
-Everything here is host side (numpy); the radiance lookups run through the jitted
-:func:`jaxrt.lights.envmap.env_radiance` (or any direction -> radiance function).
+The averages are built on the host (numpy); the radiance lookups run through the
+jitted :func:`jaxrt.lights.envmap.env_radiance` (or any direction -> radiance
+function).  :class:`TessellatedSky` turns them into a jittable NEE sampler.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
+
+from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, sample_discrete
 
 __all__ = ["tessellate_sky", "spherical_triangle_solid_angle", "triangle_strata"]
 
@@ -118,3 +123,125 @@ def tessellate_sky(
     radiance = np.einsum("ts,tsc->tc", weight, values)
     solid_angle = spherical_triangle_solid_angle(tri[:, 0], tri[:, 1], tri[:, 2])
     return tri, radiance, solid_angle
+
+
+# ----------------------------------------------------------- as a sampling strategy
+#
+# The lecture lights the scene with the triangles themselves, each carrying its
+# average colour, which replaces the sky by an approximation.  jaxrt uses the
+# tessellation only to choose directions: a triangle in proportion to its power
+# (luminance of its average radiance x solid angle), then a point uniform on the
+# flat triangle, projected to the unit sphere; the sample is weighted by the true
+# sky radiance along it over the exact density, so the estimate stays unbiased and
+# only its variance depends on how well the triangles follow the sky.
+#
+# Density of a direction w from flat triangle t (area A_t, unit normal n_t), with the
+# point p = w |p| on it: p(w) = P(t) |p|^2 / (A_t |n_t . w|).  For MIS weights a
+# BSDF-sampled ray that escapes needs the density of its direction too; finding its
+# triangle among T would cost T tests per ray, so both techniques' MIS weights use a
+# tabulated density instead (the exact one at the centre of each cell of a lat-long
+# grid).  MIS only needs its weights to sum to one over the techniques, which holds
+# when both sides use the same function; the NEE estimate itself divides by the
+# exact density.
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TessellatedSky:
+    """Device arrays of the tessellated-sky sampler (see above): ``corners`` (T, 3, 3)
+    flat-triangle vertices on the unit sphere, ``area`` (T,), ``normal`` (T, 3), the
+    triangle choice ``dist``, and ``mis_pdf`` (H, W) the tabulated density per sr
+    over a lat-long grid (Mitsuba's convention, world frame)."""
+
+    corners: jax.Array
+    area: jax.Array
+    normal: jax.Array
+    dist: DiscreteDistribution
+    mis_pdf: jax.Array
+
+
+_MIS_GRID = (128, 256)
+
+
+def tessellated_sky_sampler(env, subdivisions: int = 3) -> TessellatedSky:
+    """Build the sampler for an environment (anything :func:`tessellate_sky`
+    accepts).  A floor of 1e-3 of the mean triangle power keeps every direction
+    reachable (the sky may be brighter there than its average says)."""
+    from jaxrt.lights.envmap import uv_to_direction
+    from jaxrt.lights.selection import luminance
+
+    tri, radiance, solid_angle = tessellate_sky(env, subdivisions)
+    power = np.maximum(luminance(radiance), 0.0) * solid_angle
+    power = np.maximum(power, 1e-3 * max(power.mean(), 1e-30))
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(normal, axis=1)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    dist = build_discrete(power)
+    # Tabulated density: the exact density at each grid centre's direction.
+    h, w = _MIS_GRID
+    v, u = np.meshgrid((np.arange(h) + 0.5) / h, (np.arange(w) + 0.5) / w, indexing="ij")
+    d = np.asarray(uv_to_direction(jnp.asarray(np.stack([u, v], -1).reshape(-1, 2), jnp.float32)), np.float64)
+    grid = _exact_pdf(tri, normal, area, np.asarray(dist.pmf, np.float64), d)
+    f32 = jnp.float32
+    return TessellatedSky(
+        corners=jnp.asarray(tri, f32),
+        area=jnp.asarray(area, f32),
+        normal=jnp.asarray(normal, f32),
+        dist=dist,
+        mis_pdf=jnp.asarray(grid.reshape(h, w), f32),
+    )
+
+
+def _exact_pdf(tri, normal, area, pmf, d) -> np.ndarray:
+    """Density per sr of directions `d` (m, 3) (host, float64).  The triangle that
+    contains a direction is among those whose normals it is closest to (the
+    icosphere's triangles are nearly regular): the best 8 are tested."""
+    d = np.asarray(d, np.float64)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    offset = np.sum(normal * tri[:, 0], axis=1)  # (T,) plane offsets n . v0
+    candidates = np.argpartition(-(d @ normal.T), 8, axis=1)[:, :8]  # (m, 8)
+    pdf = np.zeros(len(d))
+    found = np.zeros(len(d), bool)
+    for c in range(candidates.shape[1]):
+        t = candidates[:, c]
+        nd = np.sum(normal[t] * d, axis=1)
+        s = offset[t] / np.where(nd > 0, nd, 1.0)  # the ray along d meets t's plane at s d
+        p = s[:, None] * d
+        inside = (nd > 0) & ~found
+        for k in range(3):
+            edge = np.cross(tri[t, (k + 1) % 3] - tri[t, k], p - tri[t, k])
+            inside &= np.sum(edge * normal[t], axis=1) >= -1e-9
+        pdf[inside] = pmf[t[inside]] * s[inside] ** 2 / (area[t[inside]] * nd[inside])
+        found |= inside
+    return pdf
+
+
+def tessellated_sky_pdf(sky: TessellatedSky, d) -> np.ndarray:
+    """The exact density per sr (m,) with which :func:`sample_tessellated_sky`
+    draws directions `d` (m, 3) (host, numpy; for tests and tables)."""
+    as64 = lambda x: np.asarray(x, np.float64)  # noqa: E731
+    return _exact_pdf(as64(sky.corners), as64(sky.normal), as64(sky.area), as64(sky.dist.pmf), d)
+
+
+def sample_tessellated_sky(sky: TessellatedSky, u_triangle, u_point):
+    """Directions (n, 3) and their exact density per sr (n,), for uniforms (n,) and
+    (n, 2)."""
+    from jaxrt.lights.area import sample_triangle
+
+    t, pmf, _ = sample_discrete(sky.dist, u_triangle)
+    p, _, _ = sample_triangle(sky.corners[t], u_point)
+    r2 = jnp.sum(p * p, axis=-1)
+    w = p / jnp.sqrt(r2)[:, None]
+    cos = jnp.abs(jnp.sum(sky.normal[t] * w, axis=-1))
+    return w, pmf * r2 / (sky.area[t] * jnp.maximum(cos, 1e-12))
+
+
+def tessellated_sky_mis_pdf(sky: TessellatedSky, d):
+    """The tabulated density (n,) used in MIS weights, by nearest grid cell."""
+    from jaxrt.lights.envmap import direction_to_uv
+
+    h, w = sky.mis_pdf.shape
+    uv = direction_to_uv(d)
+    i = jnp.clip((uv[:, 1] * h).astype(jnp.int32), 0, h - 1)
+    j = jnp.clip((uv[:, 0] * w).astype(jnp.int32), 0, w - 1)
+    return sky.mis_pdf[i, j]

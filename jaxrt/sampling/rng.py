@@ -34,6 +34,7 @@ class Purpose(enum.IntEnum):
     LIGHT_POINT = 5
     ROULETTE = 6
     BSDF_LOBE = 7
+    LIGHT_COMPONENT = 8  # a light's own discrete choice (a tessellated sky's triangle)
 
 
 N_PURPOSES = 16  # room to grow without changing existing streams

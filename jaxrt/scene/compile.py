@@ -71,14 +71,20 @@ class Emitters:
 
     - ``area_radiance`` (N, 3): per-triangle emitted radiance (0 for non-emitters),
       ``area_two_sided`` (N,) bool.
-    - ``point_position``, ``point_intensity`` (P, 3).
+    - ``point_position``, ``point_intensity`` (P, 3); with IES profiles,
+      ``point_ies`` (a profile table or None per light), ``point_ies_frame``
+      (P, 3, 3) rows x, y, z of each light's space, and ``point_flux_factor`` (P,)
+      (profile flux / 4 pi, for light selection).
     - ``spot_position``, ``spot_direction`` (unit axis), ``spot_intensity`` (S, 3);
       ``spot_cos_inner``, ``spot_cos_outer``, ``spot_inner``, ``spot_outer`` (S,)
       (half-angles in radians); ``spot_falloff`` (S,) int32 law code
       (:mod:`jaxrt.lights.spot`).
     - ``directional_direction`` (D, 3) unit, the way light travels;
       ``directional_irradiance`` (D, 3).
-    - ``constant_radiance`` (3,): the sum of all constant environments.
+    - ``constant_radiance`` (3,): the constant environment.
+    - ``envmap`` (an equirectangular map), ``skybox`` (a cube map), and
+      ``sky_sampler`` (the tessellated-sky NEE sampler, when ``env_sampling`` is
+      ``tessellated``); at most one environment emitter per scene.
     - ``sphere_center`` (S, 3), ``sphere_radius`` (S,): emissive sphere shapes (each
       a tessellated sphere whose vertices lie on that sphere), sampled for NEE by the
       cone of directions they subtend; ``sphere_of_triangle`` (N,) int32: the sphere
@@ -89,6 +95,10 @@ class Emitters:
     area_two_sided: jax.Array | None = None
     point_position: jax.Array | None = None
     point_intensity: jax.Array | None = None
+    point_ies: tuple | None = None  # per point light: a jaxrt.lights.ies.IESTable or None
+    point_ies_frame: jax.Array | None = None
+    point_flux_factor: jax.Array | None = None
+    projectors: tuple | None = None  # jaxrt.lights.projector.Projector per projector
     spot_position: jax.Array | None = None
     spot_direction: jax.Array | None = None
     spot_intensity: jax.Array | None = None
@@ -100,6 +110,9 @@ class Emitters:
     directional_direction: jax.Array | None = None
     directional_irradiance: jax.Array | None = None
     constant_radiance: jax.Array | None = None
+    envmap: object = None  # jaxrt.lights.envmap.EnvironmentMap
+    skybox: object = None  # jaxrt.lights.cubemap.CubeMap
+    sky_sampler: object = None  # jaxrt.lights.tessellated_sky.TessellatedSky (env_sampling: tessellated)
     sphere_center: jax.Array | None = None
     sphere_radius: jax.Array | None = None
     sphere_of_triangle: jax.Array | None = None
@@ -189,7 +202,12 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
         from jaxrt.integrators.bsdf_dispatch import check_supported
         from jaxrt.lights import build_light_table
 
-        lights = build_light_table(scene.emitters, scene.geometry, desc.integrator.params["light_selection"])
+        lights = build_light_table(
+            scene.emitters,
+            scene.geometry,
+            desc.integrator.params["light_selection"],
+            environment_strategy=environment_strategy(desc) or "uniform",
+        )
         scene = dataclasses.replace(scene, lights=lights)
     spec = SceneSpec(
         material_kinds=kinds,
@@ -228,6 +246,28 @@ def _integrator_arrays(desc: SceneDescription) -> tuple[dict, int]:
     return arrays, int(params["max_depth"])
 
 
+def environment_strategy(desc: SceneDescription) -> str | None:
+    """How NEE samples the scene's environment (None without one): the
+    integrator's ``env_sampling`` with ``auto`` resolved (importance for an envmap,
+    tessellated for a skybox, uniform for a constant)."""
+    kinds = [e.kind for e in desc.emitters if e.kind in ("constant", "envmap", "skybox")]
+    if not kinds:
+        return None
+    mode = desc.integrator.params.get("env_sampling", "auto")
+    if mode == "auto":
+        return {"envmap": "importance", "skybox": "tessellated", "constant": "uniform"}[kinds[0]]
+    if mode == "importance" and kinds[0] != "envmap":
+        raise SceneError(
+            f"env_sampling: importance needs an envmap emitter (this scene's environment is a {kinds[0]}); "
+            "use tessellated or uniform",
+            file=desc.file or None,
+            key="integrator.env_sampling",
+        )
+    if mode == "tessellated" and kinds[0] == "constant":
+        return "uniform"  # a constant sky is uniform: its tessellation would be too
+    return mode
+
+
 def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, int], ...]]:
     fields = {}
     counts = {}
@@ -255,8 +295,22 @@ def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, i
             fields["sphere_of_triangle"] = jnp.asarray(owner, jnp.int32)
     by_kind = {k: [e for e in desc.emitters if e.kind == k] for k in EMITTER_KINDS}
     if by_kind["point"]:
-        fields["point_position"] = jnp.asarray([e.params["position"] for e in by_kind["point"]], jnp.float32)
-        fields["point_intensity"] = jnp.asarray([e.params["intensity"] for e in by_kind["point"]], jnp.float32)
+        points = by_kind["point"]
+        fields["point_position"] = jnp.asarray([e.params["position"] for e in points], jnp.float32)
+        fields["point_intensity"] = jnp.asarray([e.params["intensity"] for e in points], jnp.float32)
+        if any("ies" in e.params for e in points):
+            from jaxrt.lights.ies import ies_table
+
+            fields["point_ies"] = tuple(
+                ies_table(e.params["ies"], e.params["ies_scale"]) if "ies" in e.params else None for e in points
+            )
+            fields["point_ies_frame"] = jnp.asarray(
+                [e.params.get("ies_frame", np.eye(3)) for e in points], jnp.float32
+            )
+            # Flux over that of an isotropic 1 cd source (4 pi lm), for light selection.
+            fields["point_flux_factor"] = jnp.asarray(
+                [e.params["ies_flux_lm"] / (4 * np.pi) if "ies" in e.params else 1.0 for e in points], jnp.float32
+            )
     if by_kind["spot"]:
         from jaxrt.lights.spot import FALLOFF_CODES
 
@@ -272,6 +326,14 @@ def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, i
         fields["spot_inner"] = jnp.asarray(inner, f32)
         fields["spot_outer"] = jnp.asarray(outer, f32)
         fields["spot_falloff"] = jnp.asarray([FALLOFF_CODES[e.params["falloff"]] for e in spots], jnp.int32)
+    if by_kind["projector"]:
+        from jaxrt.lights.projector import projector
+
+        fields["projectors"] = tuple(
+            projector(e.params["position"], e.params["direction"], e.params["up"], e.params["intensity"],
+                      e.params["image"], e.params["fov"], e.params["fov_y"])
+            for e in by_kind["projector"]
+        )
     if by_kind["directional"]:
         d = np.asarray([e.params["direction"] for e in by_kind["directional"]], float)
         fields["directional_direction"] = jnp.asarray(d / np.linalg.norm(d, axis=-1, keepdims=True), jnp.float32)
@@ -282,7 +344,22 @@ def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, i
         fields["constant_radiance"] = jnp.asarray(
             np.sum([np.broadcast_to(e.params["radiance"], (3,)) for e in by_kind["constant"]], axis=0), jnp.float32
         )
-    for k in ("point", "spot", "directional", "constant"):
+    if by_kind["envmap"]:
+        from jaxrt.lights.envmap import environment_map
+
+        e = by_kind["envmap"][0].params
+        fields["envmap"] = environment_map(e["image"], convention=e["convention"], to_world=e["to_world"], scale=e["scale"])
+    if by_kind["skybox"]:
+        from jaxrt.lights.cubemap import cube_map
+
+        e = by_kind["skybox"][0].params
+        fields["skybox"] = cube_map(e["faces"], scale=e["scale"])
+    strategy = environment_strategy(desc)
+    if strategy == "tessellated":
+        from jaxrt.lights.tessellated_sky import tessellated_sky_sampler
+
+        fields["sky_sampler"] = tessellated_sky_sampler(fields.get("envmap") or fields["skybox"])
+    for k in ("point", "spot", "projector", "directional", "constant", "envmap", "skybox"):
         if by_kind[k]:
             counts[k] = len(by_kind[k])
     ordered = tuple((k, counts[k]) for k in EMITTER_KINDS if k in counts)

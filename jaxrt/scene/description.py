@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 MATERIAL_KINDS = ("diffuse", "conductor", "dielectric", "plastic")
-EMITTER_KINDS = ("area", "point", "spot", "directional", "constant")
+EMITTER_KINDS = ("area", "point", "spot", "projector", "directional", "constant", "envmap", "skybox")
 INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 
@@ -88,8 +88,15 @@ class EmitterDesc:
       along), ``intensity`` (RGB, W/sr on the axis), ``inner_angle``, ``outer_angle``
       (degrees from the axis: full intensity inside the inner cone, none outside the
       outer one), ``falloff`` (``smoothstep`` or ``mitsuba``, see jaxrt.lights.spot)
+    - projector: ``position``, ``direction``, ``up`` (3,), ``intensity`` (RGB, W/sr per
+      unit pixel value), ``image`` (H, W, 3) linear RGB, ``file``, ``fov`` and ``fov_y``
+      (degrees, full angles; ``fov_y`` None: from the aspect ratio)
     - directional: ``direction`` (3,, unit, the way the light travels), ``irradiance`` (RGB)
     - constant: ``radiance`` (RGB), an environment seen by every escaping ray
+    - envmap: ``image`` (H, 2H, 3) linear RGB, ``file``, ``scale`` (RGB),
+      ``convention`` ("mitsuba" or "lecture"), ``to_world`` (3, 3) rotation
+    - skybox: ``faces`` (6, S, S, 3) linear RGB (+x, -x, +y, -y, +z, -z), ``folder``,
+      ``scale`` (RGB)
     """
 
     kind: str

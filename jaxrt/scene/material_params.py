@@ -62,18 +62,25 @@ MATERIAL_KEYS = {
 
 
 def _texture(ctx: _Ctx, v: Mapping, key: str) -> TextureDesc:
-    v = _mapping(ctx, v, key, ("texture", "filter"), ("texture",))
+    v = _mapping(ctx, v, key, ("texture", "filter", "encoding", "gamma"), ("texture",))
     path = _path(ctx, v["texture"], _join(key, "texture"))
     filt = _choice(ctx, v.get("filter", "bilinear"), _join(key, "filter"), ("bilinear", "nearest"))
+    # How an 8-bit file's values encode linear reflectance (the lecture's gamma
+    # section): sRGB by default; HDR / EXR files are linear whatever this says.
+    encoding = _choice(ctx, v.get("encoding", "srgb"), _join(key, "encoding"), ("srgb", "gamma", "linear"))
+    gamma = _number(ctx, v.get("gamma", 2.2), _join(key, "gamma"), lo=0.0, lo_open=True)
+    if "gamma" in v and encoding != "gamma":
+        raise ctx.error(_join(key, "gamma"), "only 'encoding: gamma' takes an exponent")
     if not path.is_file():
         raise ctx.error(
             _join(key, "texture"), f"texture file {path} does not exist or is not a file"
         )
-    if path not in ctx.textures:
+    cache_key = (path, encoding, gamma)
+    if cache_key not in ctx.textures:
         from jaxrt.image_io import read_image  # lazy: image decoding is only needed for textures
 
         try:
-            pixels = np.asarray(read_image(path), dtype=np.float32)
+            pixels = np.asarray(read_image(path, transfer=encoding, gamma=gamma), dtype=np.float32)
         except (JaxrtInputError, OSError, ValueError) as e:
             msg = e.message if isinstance(e, JaxrtInputError) else str(e)
             raise ctx.error(
@@ -84,8 +91,8 @@ def _texture(ctx: _Ctx, v: Mapping, key: str) -> TextureDesc:
                 _join(key, "texture"),
                 f"texture {path} decoded to shape {pixels.shape}, expected (H, W, 3)",
             )
-        ctx.textures[path] = TextureDesc(str(path), pixels)
-    tex = ctx.textures[path]
+        ctx.textures[cache_key] = TextureDesc(str(path), pixels)
+    tex = ctx.textures[cache_key]
     return tex if tex.filter == filt else TextureDesc(tex.file, tex.pixels, filt)
 
 

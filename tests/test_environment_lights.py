@@ -1,0 +1,137 @@
+"""HDR environment maps and skyboxes as lights of the path tracer: a diffuse plane
+under a uniform map renders albedo x radiance with every NEE strategy, BSDF-only,
+NEE-only and MIS renders agree in mean on a real map, a skybox depends on the ray
+direction alone, and bad environment input fails with the key named."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+
+import jaxrt
+from jaxrt.image_io.exr import write_exr
+from jaxrt.image_io.rgbe import write_hdr
+from jaxrt.progressive import lower_pass
+from jaxrt.scene.fields import SceneError
+
+DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "lights"
+STUDIO = DATA / "env" / "studio_small_05_1k.hdr"
+SKYBOX = DATA / "cubemap"
+
+
+def _plane_scene(emitter, mis="power", env_sampling="auto", spp=16, size=12):
+    return {
+        "camera": {"fov": 30, "look_at": {"origin": [0, 3, 0.01], "target": [0, 0, 0], "up": [0, 0, -1]}},
+        "film": {"width": size, "height": size, "spp": spp},
+        "integrator": {"type": "path", "max_depth": 2, "mis": mis, "rr": "off", "env_sampling": env_sampling},
+        "materials": {"m": {"type": "diffuse", "reflectance": 0.4}},
+        # A large plane seen from above: it sees exactly the upper hemisphere.
+        "shapes": [{"type": "rectangle", "material": "m", "transform": [{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 50}]}],
+        "emitters": [emitter],
+    }
+
+
+@pytest.fixture(scope="module")
+def uniform_map(tmp_path_factory):
+    # EXR stores float32 exactly (RGBE would round to 8-bit mantissas).
+    path = tmp_path_factory.mktemp("env") / "uniform.exr"
+    image = np.broadcast_to(np.asarray([0.5, 1.0, 2.0], np.float32), (32, 64, 3))
+    write_exr(path, np.ascontiguousarray(image))
+    return path
+
+
+@pytest.mark.parametrize("env_sampling", ["importance", "tessellated", "uniform"])
+def test_diffuse_plane_under_a_uniform_map_renders_albedo_times_radiance(uniform_map, env_sampling):
+    """E = pi L over the upper hemisphere, so L_out = rho L for every strategy and
+    heuristic."""
+    for mis in ("bsdf", "nee", "power"):
+        scene = _plane_scene({"type": "envmap", "file": str(uniform_map)}, mis, env_sampling)
+        r = jaxrt.render(jaxrt.load_scene(scene), seed=1, progress=False)
+        n = r.image.shape[0] * r.image.shape[1]
+        mean, se = r.image.mean(axis=(0, 1)), np.sqrt(r.variance.sum(axis=(0, 1))) / n
+        expected = 0.4 * np.asarray([0.5, 1.0, 2.0])
+        assert np.all(np.abs(mean - expected) <= 4.5 * se + 2e-3 * expected), (env_sampling, mis, mean, se)
+
+
+@pytest.mark.parametrize("env_sampling", ["importance", "tessellated"])
+def test_techniques_agree_in_mean_on_a_real_map(env_sampling):
+    """The studio map (peak ~86, no tiny sun) under a glossy and a diffuse surface:
+    BSDF sampling alone uses no environment density at all, so it checks NEE's
+    samplers and both MIS weights independently."""
+    scene = _plane_scene({"type": "envmap", "file": str(STUDIO), "transform": [{"rotate": {"axis": [0, 1, 0], "angle": 40}}]},
+                         spp=64, size=16)
+    scene["materials"]["g"] = {"type": "conductor", "material": "Cu", "roughness": 0.25}
+    scene["shapes"].append({"type": "sphere", "center": [0, 0.5, 0], "radius": 0.5, "material": "g"})
+    scene["integrator"]["max_depth"] = 3
+    means = {}
+    for mis in ("bsdf", "nee", "power"):
+        scene["integrator"]["mis"] = mis
+        scene["integrator"]["env_sampling"] = env_sampling
+        r = jaxrt.render(jaxrt.load_scene(scene), seed=2, progress=False)
+        n = r.image.shape[0] * r.image.shape[1]
+        means[mis] = (r.image.mean(axis=(0, 1)), np.sqrt(r.variance.sum(axis=(0, 1))) / n, r.variance.mean())
+    for mis in ("nee", "power"):
+        diff = means[mis][0] - means["bsdf"][0]
+        se = np.hypot(means[mis][1], means["bsdf"][1])
+        assert np.all(np.abs(diff) <= 4.5 * se), (mis, diff, se)
+    assert means["power"][2] < means["bsdf"][2]  # MIS does better than BSDF sampling alone
+
+
+def test_skybox_depends_on_the_direction_alone():
+    """Two cameras at different positions looking the same way at an empty scene
+    (a tiny object far behind them) see the same sky, pixel for pixel."""
+    def scene(origin):
+        return {
+            "camera": {"fov": 60, "look_at": {"origin": origin, "target": list(np.add(origin, [0.3, 0.2, 1.0])), "up": [0, 1, 0]}},
+            "film": {"width": 16, "height": 12, "spp": 2},
+            "integrator": {"type": "path", "max_depth": 1},
+            "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
+            "shapes": [{"type": "cube", "material": "m", "transform": [{"scale": 0.01}, {"translate": [0, 0, -100]}]}],
+            "emitters": [{"type": "skybox", "folder": str(SKYBOX), "flip_sides": True}],
+        }
+    a = jaxrt.render(jaxrt.load_scene(scene([0, 0, 0])), seed=3, progress=False)
+    b = jaxrt.render(jaxrt.load_scene(scene([5, -2, 7])), seed=3, progress=False)
+    np.testing.assert_allclose(a.image, b.image, rtol=1e-5, atol=1e-6)
+    assert a.image.max() > 0.05
+
+
+def test_programs_hold_only_their_environment():
+    uniform = jaxrt.load_scene(_plane_scene({"type": "constant", "radiance": 1}))
+    studio = jaxrt.load_scene(_plane_scene({"type": "envmap", "file": str(STUDIO)}))
+    text_u = lower_pass(uniform).as_text(debug_info=True)
+    text_s = lower_pass(studio).as_text(debug_info=True)
+    assert "emitter.envmap" in text_s and "emitter.envmap" not in text_u
+    assert "emitter.constant" in text_u and "emitter.constant" not in text_s
+
+
+@pytest.mark.parametrize(
+    "change, key, words",
+    [
+        ({"file": "missing.hdr"}, "emitters[0].file", "missing.hdr"),
+        ({"file": "image.png"}, "emitters[0].file", ".hdr or .exr"),
+        ({"transform": [{"scale": 2}]}, "emitters[0].transform", "rotations only"),
+        ({"convention": "blender"}, "emitters[0].convention", "mitsuba"),
+    ],
+)
+def test_bad_environment_input_names_the_key(tmp_path, change, key, words):
+    emitter = {"type": "envmap", "file": str(STUDIO), **change}
+    if change.get("file") == "image.png":
+        emitter["file"] = str(tmp_path / "image.png")
+    with pytest.raises(SceneError) as err:
+        jaxrt.load_scene(_plane_scene(emitter))
+    assert key in str(err.value) and words in str(err.value), str(err.value)
+
+
+def test_non_two_to_one_maps_and_importance_on_a_skybox_are_rejected(tmp_path):
+    square = tmp_path / "square.hdr"
+    write_hdr(square, np.ones((16, 16, 3), np.float32))
+    with pytest.raises(SceneError, match="2:1"):
+        jaxrt.load_scene(_plane_scene({"type": "envmap", "file": str(square)}))
+    with pytest.raises(SceneError, match="importance needs an envmap"):
+        jaxrt.load_scene(_plane_scene({"type": "skybox", "folder": str(SKYBOX)}, env_sampling="importance"))
+    scene = _plane_scene({"type": "constant", "radiance": 1})
+    scene["emitters"].append({"type": "envmap", "file": str(STUDIO)})
+    with pytest.raises(SceneError, match="at most one environment"):
+        jaxrt.load_scene(scene)
