@@ -72,6 +72,19 @@ def _parser() -> argparse.ArgumentParser:
         help="override any scene key, e.g. --set camera.fov=30 --set integrator.type=normals",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    e = sub.add_parser(
+        "experiment", help="run an estimator experiment",
+        description="Render a scene under several strategies and budgets and measure error, "
+        "variance, time and efficiency (config format: configs/README.md).",
+    )
+    e.add_argument("config", help="experiment config (YAML)")
+    e.add_argument(
+        "overrides", nargs="*", metavar="KEY=VALUE",
+        help="override a config key (spp=1,2,4; film.width=64) or a strategy key for every "
+        "strategy (rr_p=0.3) or one (strategies[1].mis=nee); a comma list on a strategy key sweeps it",
+    )
+    e.add_argument("--out", help="results folder (default results/NAME-TIMESTAMP); an existing one resumes")
+    e.add_argument("--quiet", action="store_true", help="no per-render log lines")
     return parser
 
 
@@ -105,6 +118,19 @@ def _render(args) -> int:
     return 130 if result.interrupted else 0
 
 
+def _experiment(args) -> int:
+    from jaxrt.experiment import run_experiment
+
+    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    try:
+        out = run_experiment(args.config, args.overrides, args.out, log=log)
+    except KeyboardInterrupt:
+        print("jaxrt: interrupted; finished renders are kept, run again with --out to resume", file=sys.stderr)
+        return 130
+    print(out)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from jaxrt.errors import JaxrtInputError
 
@@ -112,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "render":
             return _render(args)
+        if args.command == "experiment":
+            return _experiment(args)
     except JaxrtInputError as e:
         print(f"jaxrt: error: {e}", file=sys.stderr)
         return 2

@@ -1,0 +1,254 @@
+"""Run an experiment: render every strategy x budget x repetition, write each result
+as soon as it exists, and resume an interrupted run.
+
+The results folder is the record of the run (layout in ``configs/README.md``).  Each
+finished render adds its EXR image (with the per-pixel variance of its mean from the
+per-sample second moments as an extra ``variance`` channel) and one row to
+``measurements.json`` / ``measurements.csv``; the summary, variance maps and plots are
+recomputed from those files at the end.  Running again on the same folder skips
+every (strategy, budget, repetition) already recorded, so Ctrl-C loses at most the
+render in progress.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import os
+import platform
+import subprocess
+import time
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from jaxrt.errors import JaxrtInputError
+from jaxrt.experiment import metrics
+from jaxrt.experiment.config import Budget, ExperimentConfig, Strategy, load_config
+
+#: Columns of measurements.csv, one row per render.
+MEASUREMENT_FIELDS = (
+    "strategy", "budget_kind", "budget", "repetition", "seed", "spp", "render_seconds",
+    "compile_seconds", "rays_traced", "rr_terminated", "mse", "relmse", "mean_difference", "image",
+)
+
+
+class _BudgetSpent(KeyboardInterrupt):
+    """Raised from the render's per-pass callback when a time budget is used up.
+    :func:`jaxrt.render` stops on KeyboardInterrupt after the current pass and returns
+    the passes done, which is exactly a time-budgeted render."""
+
+
+def image_name(strategy: str, budget: Budget, repetition: int) -> str:
+    """Path of a repetition's image inside the results folder."""
+    return f"images/{strategy}_{budget.label}_r{repetition}.exr"
+
+
+def variance_name(strategy: str, budget: Budget) -> str:
+    """Path of a (strategy, budget)'s variance map inside the results folder."""
+    return f"images/variance_{strategy}_{budget.label}.exr"
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_measurements(out: Path, rows: list[dict]) -> None:
+    """Write every measurement row so far to measurements.json and .csv (each replaced
+    atomically, so an interrupted write never leaves a half file)."""
+    _write_atomically(out / "measurements.json", json.dumps(rows, indent=1))
+    tmp = out / "measurements.csv.tmp"
+    with tmp.open("w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=MEASUREMENT_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, out / "measurements.csv")
+
+
+def _git_commit() -> str | None:
+    """HEAD of the git checkout holding jaxrt's source, if it is one."""
+    try:
+        done = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+            capture_output=True, text=True, timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() or None if done.returncode == 0 else None
+
+
+def _meta() -> dict:
+    import jax
+
+    import jaxrt
+
+    return {
+        "jaxrt_version": jaxrt.__version__,
+        "git_commit": _git_commit(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": {
+            "node": platform.node(),
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+            "jax": jax.__version__,
+            "devices": [str(d) for d in jax.devices()],
+        },
+    }
+
+
+def _prepare_folder(cfg: ExperimentConfig, out_dir) -> Path:
+    if out_dir is None:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        out_dir = Path("results") / f"{cfg.name}-{stamp}"
+    out = Path(out_dir)
+    config_file = out / "config.yaml"
+    if config_file.is_file():
+        previous = yaml.safe_load(config_file.read_text(encoding="utf-8"))
+        if previous != cfg.resolved:
+            raise JaxrtInputError(
+                "the folder holds results of a different config; resume only with the same "
+                "config and overrides, or choose another --out", file=str(out),
+            )
+    try:
+        (out / "images").mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise JaxrtInputError(f"cannot create the results folder: {e.strerror or e}", file=str(out)) from None
+    if not config_file.is_file():
+        _write_atomically(config_file, yaml.safe_dump(cfg.resolved, sort_keys=False))
+    if not (out / "meta.json").is_file():
+        _write_atomically(out / "meta.json", json.dumps(_meta(), indent=1))
+    return out
+
+
+def _render(scene, budget: Budget, seed: int):
+    """One render at `budget`; a time budget adds passes until its seconds are used
+    (the pass in flight finishes, so it runs over by at most one pass)."""
+    import jaxrt
+
+    if budget.kind == "spp":
+        result = jaxrt.render(scene, int(budget.value), seed, progress=False)
+        if result.interrupted:
+            raise KeyboardInterrupt
+        return result
+    state = {"start": time.perf_counter(), "spent": False}
+
+    def stop_when_spent(_passes: int) -> None:
+        if time.perf_counter() - state["start"] >= budget.value:
+            state["spent"] = True
+            raise _BudgetSpent
+
+    result = jaxrt.render(scene, 1 << 30, seed, progress=False, on_pass=stop_when_spent)
+    if not state["spent"]:
+        raise KeyboardInterrupt  # a real Ctrl-C: keep what was finished, stop the run
+    return result
+
+
+def run_experiment(
+    config: str | Path | Mapping,
+    overrides: Iterable = (),
+    out_dir: str | Path | None = None,
+    *,
+    log: Callable[[str], None] | None = None,
+) -> Path:
+    """Run (or resume) an experiment and return its results folder.
+
+    **Arguments:**
+
+    - `config`: an experiment YAML file or mapping (format: ``configs/README.md``).
+    - `overrides`: ``"key.path=value"`` strings (sweeps: ``"rr_p=0.1,0.5"``).
+    - `out_dir`: the results folder; default ``results/<name>-<timestamp>`` under the
+      current directory.  An existing folder of the same config is resumed.
+    - `log`: called with a one-line message after each render (None: silent).
+
+    **Raises:** :class:`JaxrtInputError` for a bad config, before anything renders.
+    Ctrl-C stops after the current render; everything finished is kept.
+    """
+    import jaxrt
+    from jaxrt.image_io import read_exr, write_exr
+
+    say = log or (lambda _msg: None)
+    cfg = load_config(config, overrides)
+    scenes = {
+        s.name: jaxrt.load_scene(cfg.scene, width=cfg.width, height=cfg.height, overrides=s.overrides())
+        for s in cfg.strategies
+    }
+    spec = next(iter(scenes.values())).spec
+    if "file" in cfg.reference:
+        reference, _ = read_exr(cfg.reference["file"])
+        if reference.shape[:2] != (spec.height, spec.width):
+            raise JaxrtInputError(
+                f"reference image is {reference.shape[1]}x{reference.shape[0]}, the film is "
+                f"{spec.width}x{spec.height}", file=cfg.file or "<experiment config>", key="reference.file",
+            )
+    out = _prepare_folder(cfg, out_dir)
+
+    ref_file = out / "reference.exr"
+    if ref_file.is_file():
+        reference, _ = read_exr(ref_file)
+    elif "file" in cfg.reference:
+        write_exr(ref_file, reference, {"source": cfg.reference["file"]})
+    else:
+        ref = cfg.reference
+        result = jaxrt.render(scenes[ref["strategy"]], ref["spp"], ref["seed"], progress=False)
+        if result.interrupted:
+            raise KeyboardInterrupt
+        reference = result.image
+        write_exr(ref_file, reference, {**result.metadata(), "strategy": ref["strategy"]},
+                  extra_channels={"variance": result.variance})
+        say(f"reference: {ref['spp']} spp in {result.render_seconds:.2f} s")
+
+    rows_file = out / "measurements.json"
+    rows = json.loads(rows_file.read_text(encoding="utf-8")) if rows_file.is_file() else []
+    done = {(r["strategy"], r["budget_kind"], float(r["budget"]), int(r["repetition"])) for r in rows}
+    warmed: set = set()
+    for s in cfg.strategies:
+        for b in cfg.budgets:
+            for rep in range(cfg.repetitions):
+                if (s.name, b.kind, float(b.value), rep) in done:
+                    continue
+                compile_seconds = 0.0
+                if b.kind == "seconds" and s.name not in warmed:
+                    # Compile before the clock starts, so a time budget is all rendering.
+                    compile_seconds = jaxrt.render(scenes[s.name], 1, 0, progress=False).compile_seconds
+                warmed.add(s.name)
+                seed = cfg.seed + rep
+                result = _render(scenes[s.name], b, seed)
+                name = image_name(s.name, b, rep)
+                write_exr(out / name, result.image, {**result.metadata(), "strategy": s.name},
+                          extra_channels={"variance": result.variance})
+                row = {
+                    "strategy": s.name, "budget_kind": b.kind,
+                    "budget": int(b.value) if b.kind == "spp" else b.value,
+                    "repetition": rep, "seed": seed, "spp": result.spp,
+                    "render_seconds": result.render_seconds,
+                    "compile_seconds": result.compile_seconds + compile_seconds,
+                    "rays_traced": result.rays_traced, "rr_terminated": result.rr_terminated,
+                    "mse": metrics.mse(result.image, reference),
+                    "relmse": metrics.relmse(result.image, reference, cfg.eps),
+                    "mean_difference": metrics.mean_difference(result.image, reference),
+                    "image": name,
+                }
+                rows.append(row)
+                write_measurements(out, rows)
+                say(f"{s.name} {b.label} r{rep}: {result.spp} spp, relMSE {row['relmse']:.4g}, "
+                    f"{result.render_seconds:.3f} s")
+    if not (out / "measurements.csv").is_file():
+        write_measurements(out, rows)
+
+    from jaxrt.experiment.plots import write_plots
+    from jaxrt.experiment.summary import summarize, write_summary
+
+    table, maps = summarize(cfg, out, rows)
+    for (strategy, budget), (across, moments) in maps.items():
+        write_exr(out / variance_name(strategy, budget), across, {"strategy": strategy, "budget": budget.label},
+                  extra_channels={"moments": moments})
+    write_summary(cfg, out, table)
+    write_plots(cfg, out, table, maps)
+    say(f"results in {out}")
+    return out
