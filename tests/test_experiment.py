@@ -220,3 +220,57 @@ def test_rr_sweep_plots_efficiency_against_p(tiny_run, tmp_path):
     out = run_experiment(config, ["rr_p=0.3,0.7"], out_dir=tmp_path / "rr")
     assert (out / "efficiency_vs_p.png").stat().st_size > 0
     assert {t["strategy"] for t in _summary(out)} == {"fixed+rr_p=0.3", "fixed+rr_p=0.7"}
+
+
+def test_convergence_slope_recovers_a_known_power_law():
+    from jaxrt.experiment.metrics import convergence_slope
+
+    spp = np.array([1, 2, 4, 8, 16, 32])
+    rng = np.random.default_rng(0)
+    relmse = 3.0 / spp * np.exp(rng.normal(0, 0.05, spp.size))
+    slope, se = convergence_slope(spp, relmse)
+    assert abs(slope + 1) < 4 * se + 1e-9 and se < 0.05
+    biased = 3.0 / spp + 0.5  # a bias floor flattens the curve
+    assert convergence_slope(spp, biased)[0] > -0.8
+
+
+def test_rr_sweep_is_found_among_other_policies():
+    """A fixed-p sweep inside a config that also has other RR policies still gets its
+    efficiency-against-p plot (the other policies become reference levels)."""
+    from jaxrt.experiment.config import load_config
+    from jaxrt.experiment.plots import rr_sweep
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "configs" / "rr-survival.yaml", ["strategies[1].rr_p=0.2,0.6"])
+    assert [p for p, _ in rr_sweep(cfg)] == [0.2, 0.6]
+    assert rr_sweep(load_config(root / "configs" / "tiny.yaml")) is None
+
+
+def test_time_budgets_and_a_stored_reference(tiny_run, tmp_path):
+    """`seconds:` budgets render passes until the time is used (more time, more
+    spp), and `reference: {file: ...}` reads a stored EXR instead of rendering one:
+    the relMSE against it is recomputed from the saved images."""
+    config = dict(TINY, name="timed", spp=None, seconds=[0.05, 0.3], repetitions=1,
+                  reference={"file": str(tiny_run / "reference.exr")},
+                  strategies=[{"name": "power", "mis": "power"}])
+    del config["spp"]
+    folder = run_experiment(config, out_dir=tmp_path / "timed")
+    rows = _summary(folder)
+    assert [r["budget_kind"] for r in rows] == ["seconds", "seconds"]
+    spp = [float(r["spp"]) for r in rows]
+    assert spp[0] >= 1 and spp[1] > spp[0]  # more time bought more samples
+    assert all(float(r["render_seconds"]) >= float(r["budget"]) for r in rows)
+    reference = read_exr(tiny_run / "reference.exr")[0]
+    with (folder / "measurements.csv").open() as f:
+        measured = list(csv.DictReader(f))
+    for m in measured:
+        image = read_exr(folder / m["image"])[0]
+        np.testing.assert_allclose(metrics.relmse(image, reference, 1e-2), float(m["relmse"]), rtol=1e-6)
+
+
+def test_time_to_target_extrapolates_only_outside_the_measured_range():
+    seconds, relmse = [1.0, 2.0, 4.0], [0.4, 0.2, 0.1]
+    assert metrics.time_to_target(seconds, relmse, 0.15) == pytest.approx(2 * 2**0.415, rel=1e-2)
+    assert metrics.time_to_target(seconds, relmse, 0.05) is None
+    assert metrics.time_to_target_extrapolated(seconds, relmse, 0.05) == pytest.approx(8.0)
+    assert metrics.time_to_target_extrapolated(seconds, relmse, 0.8) == pytest.approx(0.5)

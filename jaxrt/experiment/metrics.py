@@ -121,3 +121,40 @@ def time_to_target(seconds, relmses, target: float) -> float | None:
     if len(t) == 1 and e[0] == target:
         return float(t[0])
     return None
+
+
+def convergence_slope(spp, relmse) -> tuple[float, float]:
+    """Least-squares slope of log relMSE against log spp, and its standard error.
+
+    An unbiased estimator's relMSE falls as 1/spp (slope -1) once the reference's
+    own error is negligible; a slope flatter than -1 at high spp means bias or a
+    noisy reference.  Needs at least three budgets for the standard error (NaN
+    otherwise)."""
+    x = np.log(np.asarray(spp, np.float64))
+    y = np.log(np.asarray(relmse, np.float64))
+    if x.size < 2:
+        return math.nan, math.nan
+    a = np.stack([x, np.ones_like(x)], axis=1)
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    if x.size < 3:
+        return float(coef[0]), math.nan
+    resid = y - a @ coef
+    s2 = float(resid @ resid) / (x.size - 2)
+    se = math.sqrt(s2 / float(np.sum((x - x.mean()) ** 2)))
+    return float(coef[0]), se
+
+
+def time_to_target_extrapolated(seconds, relmses, target: float) -> float | None:
+    """Where :func:`time_to_target` finds no bracket: the time an estimator whose
+    relMSE falls as 1/time would need, from the nearest measured budget (the
+    smallest if the target is already beaten there, else the largest).  Only a
+    guide: it assumes the 1/time law, which heavy-tailed estimators have not reached
+    (check the convergence slope)."""
+    t = np.asarray(seconds, np.float64)
+    e = np.asarray(relmses, np.float64)
+    ok = (t > 0) & (e > 0) & np.isfinite(e)
+    if not ok.any() or not target > 0:
+        return None
+    t, e = t[ok], e[ok]
+    i = int(np.argmin(t)) if e[np.argmin(t)] <= target else int(np.argmax(t))
+    return float(t[i] * e[i] / target)

@@ -69,15 +69,17 @@ def _largest_budget_rows(cfg, table):
 
 
 def rr_sweep(cfg: ExperimentConfig) -> list[tuple[float, str]] | None:
-    """(rr_p, strategy name) pairs if the strategies (two or more) differ only in
-    ``rr_p``; otherwise None."""
-    if len(cfg.strategies) < 2:
-        return None
-    rest = [{k: v for k, v in s.integrator.items() if k != "rr_p"} for s in cfg.strategies]
-    ps = [s.integrator.get("rr_p") for s in cfg.strategies]
-    if any(r != rest[0] for r in rest) or any(p is None for p in ps) or len(set(ps)) != len(ps):
-        return None
-    return sorted((float(p), s.name) for p, s in zip(ps, cfg.strategies))
+    """(rr_p, strategy name) pairs of the largest group of two or more strategies
+    that differ only in ``rr_p`` (a Russian-roulette sweep, e.g. from
+    ``strategies[1].rr_p=0.1,0.3,...``); None without one."""
+    groups: dict = {}
+    for s in cfg.strategies:
+        if s.integrator.get("rr_p") is None:
+            continue
+        rest = tuple(sorted((k, str(v)) for k, v in s.integrator.items() if k != "rr_p"))
+        groups.setdefault(rest, []).append((float(s.integrator["rr_p"]), s.name))
+    sweeps = [sorted(g) for g in groups.values() if len({p for p, _ in g}) == len(g) >= 2]
+    return max(sweeps, key=len) if sweeps else None
 
 
 def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict) -> list[Path]:
@@ -128,7 +130,13 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
             by_name = {t["strategy"]: t for t in table if t["budget_kind"] == b.kind and float(t["budget"]) == float(b.value)}
             pts = [(p, by_name[n]["efficiency"]) for p, n in sweep if n in by_name]
             if pts:
-                ax.plot(*zip(*pts), marker="o", label=f"budget {b.label}")
+                line = ax.plot(*zip(*pts), marker="o", label=f"fixed p, budget {b.label}")[0]
+            # The other strategies (other RR policies) as levels to compare with.
+            if b == cfg.budgets[-1]:
+                swept = {n for _, n in sweep}
+                for i, (name, t) in enumerate(sorted((n, t) for n, t in by_name.items() if n not in swept)):
+                    ax.axhline(t["efficiency"], ls=(0, (4, 2)), lw=1, color=f"C{(i + 1) % 10}", label=f"{name}, budget {b.label}")
+
         ax.set_xlabel("Russian-roulette survival probability rr_p")
         ax.set_ylabel("efficiency 1 / (relMSE x time)  (1/s)")
         ax.set_title(cfg.name)

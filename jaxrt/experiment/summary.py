@@ -21,6 +21,7 @@ SUMMARY_FIELDS = (
     "strategy", "budget_kind", "budget", "repetitions", "spp", "mse", "mse_se", "relmse", "relmse_se",
     "variance_repetitions", "variance_moments", "variance_ratio", "bias", "bias_ci95",
     "render_seconds", "compile_seconds", "rays_traced", "efficiency", "time_to_target",
+    "time_to_target_extrapolated", "slope", "slope_se",
 )
 
 
@@ -73,14 +74,21 @@ def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[
                 "efficiency": metrics.efficiency(relmse, seconds),
                 "time_to_target": None,
             })
+    for s in cfg.strategies:
+        curve = [t for t in table if t["strategy"] == s.name and t["budget_kind"] == "spp"]
+        slope, slope_se = metrics.convergence_slope([t["spp"] for t in curve], [t["relmse"] for t in curve])
+        for t in table:
+            if t["strategy"] == s.name:
+                t["slope"], t["slope_se"] = slope, slope_se
     if cfg.target_relmse is not None:
         for s in cfg.strategies:
             curve = [t for t in table if t["strategy"] == s.name]
-            reached = metrics.time_to_target(
-                [t["render_seconds"] for t in curve], [t["relmse"] for t in curve], cfg.target_relmse
-            )
+            times, errors = [t["render_seconds"] for t in curve], [t["relmse"] for t in curve]
+            reached = metrics.time_to_target(times, errors, cfg.target_relmse)
+            guess = None if reached is not None else metrics.time_to_target_extrapolated(times, errors, cfg.target_relmse)
             for t in curve:
                 t["time_to_target"] = reached
+                t["time_to_target_extrapolated"] = guess
     return table, maps
 
 
@@ -124,8 +132,19 @@ def markdown(cfg: ExperimentConfig, table: list[dict]) -> str:
                 _fmt(t["variance_ratio"]),
             ]
             if target is not None:
-                cells.append("not reached" if t["time_to_target"] is None else _fmt(t["time_to_target"]))
+                if t["time_to_target"] is not None:
+                    cells.append(_fmt(t["time_to_target"]))
+                elif t.get("time_to_target_extrapolated") is not None:
+                    cells.append(f"~{_fmt(t['time_to_target_extrapolated'], 2)} (extrapolated as 1/time)")
+                else:
+                    cells.append("n/a")
             lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    slopes = {t["strategy"]: (t.get("slope"), t.get("slope_se")) for t in table}
+    if any(v[0] is not None and math.isfinite(v[0]) for v in slopes.values()):
+        lines += ["## Convergence", "", "Least-squares slope of log relMSE against log spp (1/spp convergence is -1).", "",
+                  "| strategy | slope +- se |", "|---|---|"]
+        lines += [f"| {name} | {_fmt(v[0])} +- {_fmt(v[1], 2)} |" for name, v in slopes.items()]
         lines.append("")
     compile_s = max((t["compile_seconds"] for t in table), default=0.0)
     lines.append(f"Largest compile time of a render: {compile_s:.2f} s (reported apart from render time).")

@@ -1,0 +1,21 @@
+# Environment sampling under a tiny, very bright sun.
+name: env-sampling
+description: >
+  The hilly-terrain HDR map (its sun: 5.6e-5 of the sphere, 28% of the power) over
+  a floor, a rough gold sphere and a cube: BSDF sampling only, environment
+  importance sampling, the tessellated sky and uniform directions (the last three
+  combined with BSDF sampling by the power heuristic).  Changing env_sampling
+  recompiles.
+scene: ../scenes/sun-envmap.yaml
+film: {width: 96, height: 72}
+spp: [4, 16, 64]
+repetitions: 2
+seed: 0
+reference: {spp: 1024, seed: 1000, strategy: importance}
+eps: 1.0e-2
+strategies:
+  - {name: bsdf, mis: bsdf, env_sampling: importance}
+  - {name: importance, mis: power, env_sampling: importance}
+  - {name: tessellated, mis: power, env_sampling: tessellated}
+  - {name: uniform, mis: power, env_sampling: uniform}
+target_relmse: 0.05

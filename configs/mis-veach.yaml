@@ -1,0 +1,23 @@
+# Veach's MIS scene: six weightings of BSDF sampling and light sampling.
+name: mis-veach
+description: >
+  Four rough plates (GGX alpha 0.1 at the front to 0.005 at the back) and four
+  sphere lights of equal power (radius 0.9 to 1/30), direct lighting.  Light
+  sampling should win on the rough plates and small lights, BSDF sampling on the
+  sharp plates and large lights, and the heuristics should keep the better of the
+  two everywhere (variance_maps.png).
+scene: ../scenes/veach-mis.yaml
+film: {width: 160, height: 90}
+spp: [4, 16, 64]
+repetitions: 2
+seed: 0
+reference: {spp: 1024, seed: 1000, strategy: power}
+eps: 1.0e-2
+strategies:
+  - {name: bsdf, mis: bsdf}
+  - {name: nee, mis: nee}
+  - {name: uniform, mis: uniform}
+  - {name: balance, mis: balance}
+  - {name: power, mis: power, mis_beta: 2}
+  - {name: max, mis: max}
+target_relmse: 0.05
