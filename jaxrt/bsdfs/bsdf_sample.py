@@ -53,9 +53,12 @@ from __future__ import annotations
 import dataclasses
 
 import jax
+import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-__all__ = ["BSDFSample"]
+from jaxrt.bsdfs._math import as_float
+
+__all__ = ["BSDFSample", "delta_eval", "delta_pdf"]
 
 
 @jax.tree_util.register_dataclass
@@ -81,3 +84,18 @@ class BSDFSample:
     weight: Float[Array, "n 3"]
     delta: Bool[Array, " n"]
     eta: Float[Array, " n"]
+
+
+def delta_eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, "n 3"]:
+    """``eval`` of a BSDF made of delta lobes only: 0, since a delta lobe has no value
+    for any given pair of directions.  Shapes as everywhere."""
+    del params, wo
+    wi = as_float(wi)
+    return jnp.zeros(wi.shape, wi.dtype)
+
+
+def delta_pdf(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, " n"]:
+    """``pdf`` of a BSDF made of delta lobes only: 0 (no density)."""
+    del params, wo
+    wi = as_float(wi)
+    return jnp.zeros(wi.shape[:-1], wi.dtype)

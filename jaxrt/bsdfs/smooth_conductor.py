@@ -15,24 +15,15 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from jaxrt.bsdfs._math import as_float, reflect_z
-from jaxrt.bsdfs.bsdf_sample import BSDFSample
+from jaxrt.bsdfs.bsdf_sample import BSDFSample, delta_eval, delta_pdf
 from jaxrt.bsdfs.fresnel import fresnel_conductor
 
 __all__ = ["eval", "pdf", "sample"]
 
 
-def eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, "n 3"]:  # noqa: A001
-    """0: a delta lobe has no value for any given pair of directions.  Shapes as everywhere."""
-    del params, wo
-    wi = as_float(wi)
-    return jnp.zeros(wi.shape, wi.dtype)
-
-
-def pdf(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, " n"]:
-    """0: a delta lobe has no density.  Shapes as everywhere."""
-    del params, wo
-    wi = as_float(wi)
-    return jnp.zeros(wi.shape[:-1], wi.dtype)
+# Delta lobes only: no value and no density for any given pair of directions.
+eval = delta_eval  # noqa: A001
+pdf = delta_pdf
 
 
 def sample(

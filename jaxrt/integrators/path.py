@@ -297,6 +297,10 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     found = active & si.valid
     escaped = active & ~si.valid
 
+    # NEE's probability of choosing a non-spot light at the vertex this ray left
+    # (1 without spots; see jaxrt.lights.selection), for the MIS weights below.
+    if table is not None and table.size:
+        scale_prev = selection_scale(table, scene.emitters, s.prev_p)
     # Emission seen by this segment: the camera ray, or a BSDF-sampled ray, whose
     # MIS weight compares its density with NEE's for the same light point.
     le = emitted(scene, spec, si)
@@ -310,7 +314,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             j = jnp.clip(scene.emitters.sphere_of_triangle[si.prim], 0, scene.emitters.sphere_radius.shape[0] - 1)
             cone = sphere_cone_pdf(s.prev_p, scene.emitters.sphere_center[j], scene.emitters.sphere_radius[j], d)
             p_nee = p_nee + light_pmf_of_sphere_triangle(table, si.prim) * lax.stop_gradient(cone)
-        p_nee = p_nee * selection_scale(table, scene.emitters, s.prev_p)
+        p_nee = p_nee * scale_prev
         w_hit = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_nee, False)
         w_hit = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_hit)
     else:
@@ -320,7 +324,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         p_env = (
             table.environment_pmf()
             * environment_pdf(scene.emitters, table.environment_strategy, d)
-            * selection_scale(table, scene.emitters, s.prev_p)
+            * scale_prev
         )
         w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False)
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)

@@ -70,7 +70,8 @@ def cube_map(faces: ArrayLike, scale: ArrayLike = 1.0) -> CubeMap:
 
 
 def load_cube_map(folder: str | os.PathLike, flip_sides: bool = False, scale: ArrayLike = 1.0) -> CubeMap:
-    """Read ``posx.jpg`` .. ``negz.jpg`` from `folder` (Pillow), decode sRGB to linear.
+    """Read ``posx.jpg`` .. ``negz.jpg`` from `folder`, decoded from sRGB to linear
+    (:func:`jaxrt.image_io.ldr.read_ldr`).
 
     **Arguments:**
 
@@ -82,17 +83,12 @@ def load_cube_map(folder: str | os.PathLike, flip_sides: bool = False, scale: Ar
       stored in the OpenGL orientation already and are never flipped.
     - `scale`: scalar or RGB factor on the radiance.
     """
-    from PIL import Image
-
-    from jaxrt.image_io.transfer import decode_srgb
+    from jaxrt.image_io.ldr import read_ldr
 
     faces = []
     for k, name in enumerate(FACE_NAMES):
-        with Image.open(os.path.join(os.fspath(folder), name + ".jpg")) as im:
-            rgb = np.asarray(im.convert("RGB"), np.float32) / 255.0
-        if flip_sides and k in SIDE_FACES:
-            rgb = rgb[::-1]
-        faces.append(decode_srgb(rgb))
+        rgb = read_ldr(os.path.join(os.fspath(folder), name + ".jpg"), transfer="srgb")
+        faces.append(rgb[::-1] if flip_sides and k in SIDE_FACES else rgb)
     return cube_map(np.stack(faces), scale)
 
 

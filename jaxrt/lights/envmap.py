@@ -179,16 +179,12 @@ def environment_map(
 def load_environment_map(path: str | os.PathLike, **kwargs) -> EnvironmentMap:
     """Read an equirectangular .hdr or .exr and build it with :func:`environment_map`
     (keyword arguments are passed on)."""
-    from jaxrt.image_io import read_exr, read_hdr
+    from jaxrt.image_io import read_image
 
     ext = os.path.splitext(os.fspath(path))[1].lower()
-    if ext == ".hdr":
-        image = read_hdr(path)
-    elif ext == ".exr":
-        image = read_exr(path)[0]
-    else:
+    if ext not in (".hdr", ".exr"):
         raise ValueError(f"unsupported environment map extension {ext!r}; expected .hdr or .exr")
-    return environment_map(image, **kwargs)
+    return environment_map(read_image(path), **kwargs)
 
 
 def _to_map(env: EnvironmentMap, d: Array) -> Array:

@@ -74,13 +74,9 @@ def threefry2x32(k0, k1, x0, x1) -> tuple[jax.Array, jax.Array]:
     return x0, x1
 
 
-def _hash(k0, k1, x0, x1):
-    return threefry2x32(k0, k1, x0, x1)
-
-
 def _stream_key(key: jax.Array, stream, block) -> tuple[jax.Array, jax.Array]:
     words = jax.random.key_data(base_key(key)).astype(jnp.uint32)
-    return _hash(words[0], words[1], stream, block)
+    return threefry2x32(words[0], words[1], stream, block)
 
 
 def _to_unit(bits: jax.Array) -> jax.Array:
@@ -93,7 +89,7 @@ def _draw(k0, k1, pixels, sample, dim, extra_keys) -> jax.Array:
     out = []
     for block in range((dim + 1) // 2):
         b0, b1 = (k0, k1) if block == 0 else extra_keys(block)
-        out.extend(_hash(b0, b1, pixels, sample))
+        out.extend(threefry2x32(b0, b1, pixels, sample))
     return jnp.stack([_to_unit(w) for w in out[:dim]], axis=-1)
 
 

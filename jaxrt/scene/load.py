@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxrt.errors import SceneError
+from jaxrt.errors import JaxrtInputError, SceneError
 from jaxrt.scene import shapes as sh
 from jaxrt.scene.description import (
     CameraDesc,
@@ -436,7 +436,7 @@ def _emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
         flip = _bool(ctx, v.get("flip_sides", False), k("flip_sides"))
         try:
             faces = np.asarray(load_cube_map(folder, flip_sides=flip).faces)
-        except (OSError, ValueError) as err:
+        except (JaxrtInputError, OSError, ValueError) as err:
             raise ctx.error(k("folder"), f"cannot read the cube map faces posx..negz.jpg: {err}") from err
         params = {"faces": faces, "folder": str(folder), "scale": _rgb(ctx, v.get("scale", 1.0), k("scale"))}
     else:
@@ -448,7 +448,6 @@ def _ies_params(ctx: _Ctx, v: Mapping, key: str) -> dict:
     """An IES profile on a point light: the parsed profile, its frame (rows x, y, z
     of light space in world coordinates: z = `direction`, the profile's nadir; C = 0
     along x, turned by `ies_rotation` degrees about z) and its scale."""
-    from jaxrt.errors import JaxrtInputError
     from jaxrt.lights.ies import ies_flux, normalize_to_flux, parse_ies
 
     k = lambda sub: _join(key, sub)  # noqa: E731
@@ -475,37 +474,24 @@ def _ies_params(ctx: _Ctx, v: Mapping, key: str) -> dict:
 def _read_slide(ctx: _Ctx, path, key: str, encoding: str, gamma: float) -> np.ndarray:
     """A projector's slide as linear RGB: LDR files decoded by `encoding` (sRGB, a
     power `gamma`, or linear values / 255), .hdr / .exr as stored."""
-    from jaxrt.image_io import read_exr, read_hdr
-    from jaxrt.image_io.ldr import read_ldr
+    from jaxrt.image_io import read_image
 
     try:
-        ext = path.suffix.lower()
-        if ext == ".hdr":
-            image = read_hdr(path)
-        elif ext == ".exr":
-            image = read_exr(path)[0]
-        else:
-            image = read_ldr(path, transfer=encoding, gamma=gamma)
-    except Exception as err:
-        raise ctx.error(key, f"cannot read the slide {path}: {err}") from err
-    image = np.asarray(image, np.float32)
-    if image.ndim == 2:
-        image = np.repeat(image[..., None], 3, axis=-1)
-    return image[..., :3]
+        return np.asarray(read_image(path, transfer=encoding, gamma=gamma), np.float32)
+    except JaxrtInputError as err:
+        raise ctx.error(key, f"cannot read the slide: {err}") from err
 
 
 def _read_environment_image(ctx: _Ctx, path, key: str) -> np.ndarray:
-    from jaxrt.image_io import read_exr, read_hdr
+    from jaxrt.image_io import read_image
 
-    ext = path.suffix.lower()
-    if ext not in (".hdr", ".exr"):
+    if path.suffix.lower() not in (".hdr", ".exr"):
         raise ctx.error(key, f"expected an equirectangular .hdr or .exr file, got {path.name}")
     try:
-        image = read_hdr(path) if ext == ".hdr" else read_exr(path)[0]
-    except Exception as err:  # the readers raise JaxrtInputError / OSError naming the file
+        image = np.asarray(read_image(path), np.float32)
+    except JaxrtInputError as err:  # the readers name the file
         raise ctx.error(key, str(err)) from err
-    image = np.asarray(image, np.float32)[..., :3]
-    if image.ndim != 3 or image.shape[1] != 2 * image.shape[0]:
+    if image.shape[1] != 2 * image.shape[0]:
         raise ctx.error(key, f"expected a 2:1 latitude-longitude image, got {image.shape[1]}x{image.shape[0]} pixels")
     if not np.all(np.isfinite(image)) or np.any(image < 0):
         raise ctx.error(key, "the environment image has negative, NaN or infinite pixels")
