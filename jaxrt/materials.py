@@ -20,7 +20,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS
+from jaxrt.bsdfs.specular_albedo import mitsuba_plastic_tables
 from jaxrt.scene.description import MATERIAL_KINDS, MaterialDesc, TextureDesc
+from jaxrt.scene.material_params import DISTRIBUTIONS, PLASTIC_MODELS, SHADOWINGS
+
+# Parameters stored as int32 codes (the rest are float32).
+_INT_PARAMS = ("texture", "distribution", "shadowing", "model")
 
 
 @jax.tree_util.register_dataclass
@@ -29,12 +35,14 @@ class TextureAtlas:
     """All bitmap textures of a scene in one flat texel array.
 
     ``texels`` (T, 3) float32 linear RGB, rows of texture i start at ``offset[i]``;
-    ``size`` (nT, 2) int32 width, height.  UV (0, 0) is the image's bottom-left.
+    ``size`` (nT, 2) int32 width, height; ``nearest`` (nT,) bool: nearest-texel
+    lookup instead of bilinear.  UV (0, 0) is the image's bottom-left.
     """
 
     texels: jax.Array
     offset: jax.Array
     size: jax.Array
+    nearest: jax.Array
 
 
 @jax.tree_util.register_dataclass
@@ -65,13 +73,45 @@ def pack_materials(
     def texture_id(v) -> int:
         if not isinstance(v, TextureDesc):
             return -1
-        # One atlas entry per decoded image: a file decoded two ways (sRGB and
-        # linear, say) is two textures.
-        key = (v.file, id(v.pixels))
+        # One atlas entry per decoded image and filter: a file decoded two ways
+        # (sRGB and linear, say) or filtered two ways is two textures.
+        key = (v.file, id(v.pixels), v.filter)
         if key not in tex_index:
             tex_index[key] = len(textures)
             textures.append(v)
         return tex_index[key]
+
+    def lobe(rows) -> dict[str, np.ndarray]:
+        """The rough lobe's microfacet model as int32 codes (GGX, correlated off-kind).
+
+        A code array is packed only when some row departs from the default (GGX,
+        correlated): without it the BSDFs trace the default alone, so a scene that
+        never asks for Beckmann or separable shadowing does not pay for them (and
+        asking for them changes the program, like any new feature)."""
+        out = {}
+        for key, names in (("distribution", DISTRIBUTIONS), ("shadowing", SHADOWINGS)):
+            codes = np.array([names.index(r.params[key]) if r else 0 for r in rows])
+            if codes.any():
+                out[key] = codes
+        return out
+
+    def mitsuba_tables(rows) -> dict[str, np.ndarray]:
+        """``model: mitsuba`` plastic's precomputed rough transmittance table and internal
+        reflectance per row (ones and 0 on the other rows, which never read them)."""
+        model = np.array([PLASTIC_MODELS.index(r.params["model"]) if r else 0 for r in rows])
+        if not model.any():
+            return {}  # as in lobe(): no table code unless a row uses it
+        table, internal = np.ones((len(rows), 64)), np.zeros(len(rows))
+        for i, r in enumerate(rows):
+            if r is not None and model[i] == 1 and r.params["roughness"] >= SMOOTH_ROUGHNESS:
+                eta = float(r.params["int_ior"]) / float(r.params["ext_ior"])
+                table[i], internal[i] = mitsuba_plastic_tables(
+                    eta,
+                    float(r.params["roughness"]),
+                    DISTRIBUTIONS.index(r.params["distribution"]),
+                    SHADOWINGS.index(r.params["shadowing"]),
+                )
+        return {"model": model, "transmittance": table, "internal_reflectance": internal}
 
     def rgb(v) -> np.ndarray:
         return np.ones(3) if isinstance(v, TextureDesc) else np.broadcast_to(np.asarray(v, float), (3,))
@@ -88,11 +128,13 @@ def pack_materials(
                 p["int_ior"] = np.array([r.params["int_ior"] if r else 1.5 for r in rows])
                 p["ext_ior"] = np.array([r.params["ext_ior"] if r else 1.0 for r in rows])
                 p["roughness"] = np.array([r.params["roughness"] if r else 0.0 for r in rows])
+                p |= lobe(rows) | mitsuba_tables(rows)
         elif kind == "conductor":
             p = {
                 "eta": np.array([r.params["eta"] if r else np.ones(3) for r in rows]),
                 "k": np.array([r.params["k"] if r else np.zeros(3) for r in rows]),
                 "roughness": np.array([r.params["roughness"] if r else 0.0 for r in rows]),
+                **lobe(rows),
                 "specular_reflectance": np.array(
                     [rgb(r.params["specular_reflectance"]) if r else np.zeros(3) for r in rows]
                 ),
@@ -104,7 +146,7 @@ def pack_materials(
                 "roughness": np.array([r.params["roughness"] if r else 0.0 for r in rows]),
             }
         params[kind] = {
-            name: jnp.asarray(a, jnp.int32 if name == "texture" else jnp.float32) for name, a in p.items()
+            name: jnp.asarray(a, jnp.int32 if name in _INT_PARAMS else jnp.float32) for name, a in p.items()
         }
     table = MaterialTable(
         kind=jnp.asarray([kinds.index(mat.kind) for mat in materials], jnp.int32).reshape(m),
@@ -118,12 +160,14 @@ def pack_materials(
             texels=jnp.asarray(np.concatenate([t.pixels.reshape(-1, 3) for t in textures]), jnp.float32),
             offset=jnp.asarray(offsets, jnp.int32),
             size=jnp.asarray([[t.pixels.shape[1], t.pixels.shape[0]] for t in textures], jnp.int32),
+            nearest=jnp.asarray([t.filter == "nearest" for t in textures], bool),
         )
     return table, kinds, atlas
 
 
 def lookup_texture(atlas: TextureAtlas, texture: jax.Array, uv: jax.Array) -> jax.Array:
-    """Bilinear, repeat-wrapped lookup. `texture` (n,) int32 (>= 0), `uv` (n, 2) -> (n, 3)."""
+    """Bilinear (or, per texture, nearest-texel), repeat-wrapped lookup.
+    `texture` (n,) int32 (>= 0), `uv` (n, 2) -> (n, 3)."""
     tex = jnp.maximum(texture, 0)
     w, h = atlas.size[tex, 0], atlas.size[tex, 1]
     # Texel centres sit at half-integers; v = 0 is the bottom row of the image.
@@ -131,6 +175,13 @@ def lookup_texture(atlas: TextureAtlas, texture: jax.Array, uv: jax.Array) -> ja
     y = (1.0 - uv[:, 1]) * h - 0.5
     x0, y0 = jnp.floor(x), jnp.floor(y)
     fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    # Nearest: the texel containing (x, y), i.e. floor(u w) (Mitsuba's), as the
+    # bilinear corner with all the weight.
+    near = atlas.nearest[tex]
+    x0 = jnp.where(near, jnp.floor(x + 0.5), x0)
+    y0 = jnp.where(near, jnp.floor(y + 0.5), y0)
+    fx = jnp.where(near[:, None], 0.0, fx)
+    fy = jnp.where(near[:, None], 0.0, fy)
     x0, y0 = x0.astype(jnp.int32), y0.astype(jnp.int32)
 
     def texel(ix, iy):

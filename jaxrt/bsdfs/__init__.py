@@ -8,6 +8,9 @@ their modules.
 
 - :mod:`~jaxrt.bsdfs.fresnel`: dielectric and conductor Fresnel reflectance.
 - :mod:`~jaxrt.bsdfs.microfacet`: GGX D, Smith G1 / G, visible-normal sampling.
+- :mod:`~jaxrt.bsdfs.beckmann`: the same for Beckmann (exact Smith, exact VNDF sampling).
+- :mod:`~jaxrt.bsdfs.distribution`: the per-row choice of distribution and shadowing.
+- :mod:`~jaxrt.bsdfs.specular_albedo`: host-side rough-interface albedo tables (Mitsuba's roughplastic).
 - :mod:`~jaxrt.bsdfs.diffuse`: Lambertian.
 - :mod:`~jaxrt.bsdfs.conductor`: the ``conductor`` kind, dispatching per row to
   :mod:`~jaxrt.bsdfs.smooth_conductor` (mirror) or :mod:`~jaxrt.bsdfs.rough_conductor` (GGX).

@@ -61,8 +61,23 @@ integrates to ``1 - p_spec P(below)``: the single-scattering loss, as in
 sampling decision it is detached in :func:`sample`, so weights have the gradient of
 ``eval / pdf`` with the pdf held fixed.  Conventions: :mod:`jaxrt.bsdfs.bsdf_sample`.
 
+**``model: mitsuba``** (``params["model"] == MITSUBA``) on rough rows follows Mitsuba 3's
+``roughplastic`` instead: ``f_diffuse cos_o = reflectance t(cos_i) t(cos_o) cos_o / (pi
+eta^2 (1 - R_int))`` and ``p_spec = (1 - t_i) w / ((1 - t_i) w + t_i (1 - w))``, with
+``t`` the per-row 64-entry rough transmittance table and ``R_int`` the internal
+reflectance of :mod:`jaxrt.bsdfs.specular_albedo` (computed on the host when the scene
+is packed), ``t`` interpolated as Mitsuba's ``lerp_gather`` (:func:`table_lookup`).
+Mitsuba's ``w`` uses the mean of a texture over the whole image; here the per-point
+reflectance is used (a sampling choice only: the expected image is the same).  Smooth
+rows ignore the model: they already agree with Mitsuba's ``plastic`` (checked against
+Mitsuba 3: eval within 0.12 %, the gap between Mitsuba's fitted Fdr and the exact
+quadrature here; pdf exact).  The specular lobe's distribution and shadowing are the
+row's (:mod:`jaxrt.bsdfs.distribution`).
+
 `params`: ``reflectance`` (n, 3) diffuse base, linear RGB, textures already looked up;
-``int_ior``, ``ext_ior`` (n,); ``roughness`` (n,) GGX alpha (0 = smooth coat).
+``int_ior``, ``ext_ior`` (n,); ``roughness`` (n,) alpha (0 = smooth coat); optionally
+``distribution``, ``shadowing``, ``model`` (n,) int32, ``transmittance`` (n, 64) and
+``internal_reflectance`` (n,).
 """
 
 from __future__ import annotations
@@ -78,7 +93,7 @@ from jaxrt.bsdfs._math import as_float, dot, normalize, reflect, reflect_z, safe
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS
 from jaxrt.bsdfs.fresnel import fresnel_dielectric
-from jaxrt.bsdfs.microfacet import ggx_d, ggx_g, ggx_visible_pdf, sample_ggx_visible
+from jaxrt.bsdfs import distribution
 from jaxrt.sampling.warp import square_to_cosine_hemisphere
 
 __all__ = [
@@ -87,10 +102,21 @@ __all__ = [
     "relative_ior",
     "diffuse_transmittance",
     "specular_probability",
+    "MODELS",
+    "JAXRT",
+    "MITSUBA",
+    "TABLE_SIZE",
+    "is_mitsuba_rough",
+    "table_lookup",
     "eval",
     "pdf",
     "sample",
 ]
+
+MODELS = ("jaxrt", "mitsuba")
+JAXRT, MITSUBA = 0, 1
+# Entries of the ``model: mitsuba`` transmittance table, at mu = i / (TABLE_SIZE - 1).
+TABLE_SIZE = 64
 
 # Gauss-Legendre nodes and weights on [0, 1], for the integral over mu = cos(theta).
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
@@ -130,6 +156,37 @@ def diffuse_transmittance(eta: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
     return jnp.where(above, t, eta * eta * t)
 
 
+def is_mitsuba_rough(params: dict) -> Bool[Array, " n"]:
+    """(n,) rows that follow Mitsuba 3's ``roughplastic`` (``model: mitsuba``, not smooth)."""
+    if "model" not in params:
+        return jnp.zeros(jnp.shape(params["roughness"]), bool)
+    return (jnp.asarray(params["model"]) == MITSUBA) & ~is_smooth(params)
+
+
+def table_lookup(table: Float[Array, "n k"], mu: Float[Array, " n"]) -> Float[Array, " n"]:
+    """Linear interpolation of per-row tables sampled at ``mu = i / (k - 1)``, as
+    Mitsuba's ``lerp_gather`` (the last interval is extrapolated into for ``mu = 1``).
+
+    **Arguments:** `table` (n, k); `mu` (n,) in [0, 1] (clipped).
+
+    **Returns:** (n,) interpolated values.
+    """
+    k = table.shape[-1]
+    x = jnp.clip(mu, 0, 1) * (k - 1)
+    index = jnp.minimum(jnp.floor(x).astype(jnp.int32), k - 2)
+    v0 = jnp.take_along_axis(table, index[..., None], axis=-1)[..., 0]
+    v1 = jnp.take_along_axis(table, index[..., None] + 1, axis=-1)[..., 0]
+    t = x - index.astype(x.dtype)
+    return v0 + (v1 - v0) * t
+
+
+def _mitsuba_transmittance(params: dict, cos_theta: Array) -> Array:
+    """(n,) Mitsuba's rough external transmittance ``1 - E_spec(cos_theta)`` (1 off those rows)."""
+    if "model" not in params:
+        return jnp.ones_like(cos_theta)
+    return table_lookup(jnp.asarray(params["transmittance"], cos_theta.dtype), cos_theta)
+
+
 def _reflectance(params: dict, like: Array) -> Array:
     return jnp.asarray(params["reflectance"], dtype=like.dtype)
 
@@ -142,14 +199,23 @@ def specular_probability(params: dict, wi: Float[Array, "n 3"]) -> Float[Array, 
     """(n,) probability ``p_spec`` with which :func:`sample` picks the specular lobe.
 
     ``F_i / (F_i + (1 - F_i) mean(reflectance))``; 0 where both lobes are black (an
-    index-matched coat over a black base).  Not detached (callers that sample detach it).
+    index-matched coat over a black base).  On ``model: mitsuba`` rough rows Mitsuba's
+    ``(1 - t_i) w / ((1 - t_i) w + t_i (1 - w))``, ``w = 1 / (1 + mean(reflectance))``,
+    with ``t_i`` the tabulated rough transmittance.  Not detached (callers that sample
+    detach it).
 
     **Arguments:** `params` as the module; `wi` (n, 3) unit directions.
     """
     wi = as_float(wi)
     f_i = _fresnel(wi[..., 2], relative_ior(params, wi.dtype))
     diffuse_mean = jnp.maximum(jnp.mean(_reflectance(params, wi), axis=-1), 0)
-    return safe_div(f_i, f_i + (1 - f_i) * diffuse_mean)
+    p_jaxrt = safe_div(f_i, f_i + (1 - f_i) * diffuse_mean)
+    if "model" not in params:
+        return p_jaxrt
+    # (1 - t_i) w / ((1 - t_i) w + t_i (1 - w)) multiplied through by 1 + mean.
+    r_i = 1 - _mitsuba_transmittance(params, wi[..., 2])
+    p_mitsuba = safe_div(r_i, r_i + (1 - r_i) * diffuse_mean)
+    return jnp.where(is_mitsuba_rough(params), p_mitsuba, p_jaxrt)
 
 
 def _diffuse(params: dict, wi: Array, wo: Array, eta: Array) -> Array:
@@ -157,22 +223,28 @@ def _diffuse(params: dict, wi: Array, wo: Array, eta: Array) -> Array:
     t_i = 1 - _fresnel(wi[..., 2], eta)
     t_o = 1 - _fresnel(wo[..., 2], eta)
     scale = safe_div(t_i * t_o * jnp.maximum(wo[..., 2], 0), math.pi * diffuse_transmittance(eta))
+    if "model" in params:
+        # Mitsuba's roughplastic: rough transmittances and its internal reflectance.
+        t_i = _mitsuba_transmittance(params, wi[..., 2])
+        t_o = _mitsuba_transmittance(params, wo[..., 2])
+        internal = jnp.asarray(params["internal_reflectance"], wi.dtype)
+        rough = safe_div(t_i * t_o * jnp.maximum(wo[..., 2], 0), math.pi * eta * eta * (1 - internal))
+        scale = jnp.where(is_mitsuba_rough(params), rough, scale)
     return _reflectance(params, wi) * scale[..., None]
 
 
 def _rough_specular(params: dict, wi: Array, wo: Array, eta: Array) -> Array:
-    """(n,) GGX lobe times cos(theta_o) (grey), for both directions above the surface."""
-    alpha = params["roughness"]
+    """(n,) microfacet lobe times cos(theta_o) (grey), for both directions above the surface."""
     cos_i = wi[..., 2]
     m = normalize(wi + wo)
-    dg = ggx_d(m, alpha) * ggx_g(wi, wo, m, alpha)
+    dg = distribution.d(params, m) * distribution.g(params, wi, wo, m)
     return _fresnel(dot(wi, m), eta) * safe_div(dg, 4 * cos_i)
 
 
 def _rough_specular_pdf(params: dict, wi: Array, wo: Array) -> Array:
     m = normalize(wi + wo)
     # |dm / dwo| = 1 / (4 |wo . m|), the Jacobian of the reflection about m.
-    return safe_div(ggx_visible_pdf(wi, m, params["roughness"]), 4 * dot(wi, m))
+    return safe_div(distribution.visible_pdf(params, wi, m), 4 * dot(wi, m))
 
 
 def eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, "n 3"]:  # noqa: A001
@@ -240,7 +312,7 @@ def sample(
     specular = u_lobe < jax.lax.stop_gradient(p_spec)
     delta = specular & smooth
 
-    m = sample_ggx_visible(wi, params["roughness"], u)
+    m = distribution.sample_visible(params, wi, u)
     wo_glossy = jax.lax.stop_gradient(reflect(wi, m))
     wo_diffuse = jax.lax.stop_gradient(square_to_cosine_hemisphere(u))
     wo_sampled = jnp.where(specular[..., None], wo_glossy, wo_diffuse)

@@ -1,20 +1,23 @@
-"""The rough conductor: a GGX microfacet BRDF with the conductor Fresnel term, sampled
+"""The rough conductor: a microfacet BRDF with the conductor Fresnel term, sampled
 with the distribution of visible normals.
 
 ``f(wi, wo) = F(wi . m) D(m) G(wi, wo, m) / (4 cos(theta_i) cos(theta_o))`` with
-``m = normalize(wi + wo)``, ``G`` height-correlated (see :mod:`jaxrt.bsdfs.microfacet`),
+``m = normalize(wi + wo)``; ``D`` is GGX or Beckmann and ``G`` height-correlated or
+separable per row (:mod:`jaxrt.bsdfs.distribution`; GGX and correlated by default),
 one-sided: 0 unless both directions are above the surface.  Single scattering only,
 so energy is lost at high roughness (no multiple-scattering compensation).
 
-Sampling draws `m` from :func:`~jaxrt.bsdfs.microfacet.sample_ggx_visible` and
+Sampling draws `m` from :func:`~jaxrt.bsdfs.distribution.sample_visible` and
 reflects `wi` about it, so ``pdf(wo) = D_wi(m) / (4 wi . m)``.  Reflections about a
 visible normal can still point below the horizon; those samples fail (pdf and weight
 0), which is why this pdf integrates to *less* than 1 over the hemisphere: the
 missing mass is exactly the probability of a failed sample, the energy the
 single-scattering model loses to paths that would bounce again on the microsurface.
 
-`params`: ``eta``, ``k`` (n, 3), ``roughness`` (n,) GGX alpha (clamped to
-:data:`~jaxrt.bsdfs.microfacet.ALPHA_MIN`), ``specular_reflectance`` (n, 3).
+`params`: ``eta``, ``k`` (n, 3), ``roughness`` (n,) alpha (clamped to
+:data:`~jaxrt.bsdfs.microfacet.ALPHA_MIN`), ``specular_reflectance`` (n, 3), and
+optionally ``distribution``, ``shadowing`` (n,) int32 (see
+:mod:`~jaxrt.bsdfs.distribution`).
 Conventions: :mod:`jaxrt.bsdfs.bsdf_sample`.
 """
 
@@ -27,7 +30,7 @@ from jaxtyping import Array, Float
 from jaxrt.bsdfs._math import as_float, dot, normalize, reflect, safe_div
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 from jaxrt.bsdfs.fresnel import fresnel_conductor
-from jaxrt.bsdfs.microfacet import ggx_d, ggx_g, ggx_g1, ggx_visible_pdf, sample_ggx_visible
+from jaxrt.bsdfs import distribution
 
 __all__ = ["eval", "pdf", "sample"]
 
@@ -50,11 +53,10 @@ def eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Floa
     """
     wi = as_float(wi)
     wo = jnp.asarray(wo, dtype=wi.dtype)
-    alpha = params["roughness"]
     cos_i = wi[..., 2]
     active = (cos_i > 0) & (wo[..., 2] > 0)
     m = normalize(wi + wo)
-    dg = ggx_d(m, alpha) * ggx_g(wi, wo, m, alpha)
+    dg = distribution.d(params, m) * distribution.g(params, wi, wo, m)
     value = jnp.where(active, dg / (4 * jnp.where(active, cos_i, 1)), 0)
     return _fresnel(params, dot(wi, m)) * value[..., None]
 
@@ -72,14 +74,14 @@ def pdf(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float
     active = (wi[..., 2] > 0) & (wo[..., 2] > 0)
     m = normalize(wi + wo)
     # |dm / dwo| = 1 / (4 |wo . m|), the Jacobian of the reflection about m.
-    density = safe_div(ggx_visible_pdf(wi, m, params["roughness"]), 4 * dot(wi, m))
+    density = safe_div(distribution.visible_pdf(params, wi, m), 4 * dot(wi, m))
     return jnp.where(active, density, 0)
 
 
 def sample(
     params: dict, wi: Float[Array, "n 3"], u_lobe: Float[Array, " n"], u: Float[Array, "n 2"]
 ) -> BSDFSample:
-    """Reflect `wi` about a visible GGX normal.
+    """Reflect `wi` about a visible microfacet normal.
 
     **Arguments:**
 
@@ -93,19 +95,19 @@ def sample(
     """
     del u_lobe
     wi = as_float(wi)
-    alpha = params["roughness"]
-    m = sample_ggx_visible(wi, alpha, jnp.asarray(u, dtype=wi.dtype))
+    m = distribution.sample_visible(params, wi, jnp.asarray(u, dtype=wi.dtype))
     wo = jax.lax.stop_gradient(reflect(wi, m))
     active = (wi[..., 2] > 0) & (wo[..., 2] > 0)
     # The half vector of (wi, detached wo) equals m up to rounding; recomputing it
     # lets the weight depend on wi the way eval does.
     m = normalize(wi + wo)
     cos_im = dot(wi, m)
-    density = jax.lax.stop_gradient(safe_div(ggx_visible_pdf(wi, m, alpha), 4 * cos_im))
+    density = jax.lax.stop_gradient(safe_div(distribution.visible_pdf(params, wi, m), 4 * cos_im))
     # f cos / pdf = F D G / (D G1): D cancels in value, but stays in the numerator so
     # that the gradient is d(eval)/d(params) / pdf with the pdf (D G1) detached.
-    d = ggx_d(m, alpha)
-    ratio = safe_div(d * ggx_g(wi, wo, m, alpha), jax.lax.stop_gradient(d * ggx_g1(wi, m, alpha)))
+    d = distribution.d(params, m)
+    g1_i = distribution.g1(params, wi, m)
+    ratio = safe_div(d * distribution.g(params, wi, wo, m), jax.lax.stop_gradient(d * g1_i))
     ratio = jnp.where(active, ratio, 0)
     return BSDFSample(
         wo=wo,

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from jaxrt.bsdfs.distribution import DISTRIBUTIONS, SHADOWINGS
+from jaxrt.bsdfs.plastic import MODELS as PLASTIC_MODELS
 from jaxrt.errors import JaxrtInputError, SceneError
 from jaxrt.scene.description import MaterialDesc, TextureDesc
 from jaxrt.scene.fields import (
@@ -27,7 +29,7 @@ from jaxrt.scene.fields import (
     _suggest,
 )
 
-__all__ = ["CONDUCTORS", "IOR_NAMES", "MATERIAL_KEYS"]
+__all__ = ["CONDUCTORS", "DISTRIBUTIONS", "IOR_NAMES", "MATERIAL_KEYS", "PLASTIC_MODELS", "SHADOWINGS"]
 
 # Approximate RGB fits of measured complex IORs (eta, k), as tabulated by Tungsten's
 # ComplexIorData (fitted from the same spectral data Mitsuba ships). To be replaced by
@@ -55,10 +57,19 @@ IOR_NAMES: dict[str, float] = {
 
 MATERIAL_KEYS = {
     "diffuse": ("type", "reflectance", "two_sided"),
-    "conductor": ("type", "material", "eta", "k", "roughness", "specular_reflectance", "two_sided"),
+    "conductor": (
+        "type", "material", "eta", "k", "roughness", "distribution", "shadowing", "specular_reflectance",
+        "two_sided",
+    ),
     "dielectric": ("type", "int_ior", "ext_ior", "roughness", "two_sided"),
-    "plastic": ("type", "reflectance", "int_ior", "ext_ior", "roughness", "two_sided"),
+    "plastic": (
+        "type", "reflectance", "int_ior", "ext_ior", "roughness", "distribution", "shadowing", "model",
+        "two_sided",
+    ),
 }
+
+# The rough lobes' choices (first = default) come from the BSDFs, whose codes are
+# their indices: DISTRIBUTIONS, SHADOWINGS and PLASTIC_MODELS.
 
 
 def _texture(ctx: _Ctx, v: Mapping, key: str) -> TextureDesc:
@@ -128,6 +139,13 @@ def _material(ctx: _Ctx, name: str, v: Any, key: str) -> MaterialDesc:
     v = _mapping(ctx, v, key, MATERIAL_KEYS[kind])
     k = lambda sub: _join(key, sub)  # noqa: E731
     roughness = lambda: _number(ctx, v.get("roughness", 0.0), k("roughness"), lo=0.0)  # noqa: E731
+
+    def lobe() -> dict:
+        # The rough lobe's microfacet model (ignored by smooth rows).
+        return {
+            "distribution": _choice(ctx, v.get("distribution", "ggx"), k("distribution"), DISTRIBUTIONS),
+            "shadowing": _choice(ctx, v.get("shadowing", "correlated"), k("shadowing"), SHADOWINGS),
+        }
     if kind == "diffuse":
         params = {"reflectance": _reflectance(ctx, v.get("reflectance", 0.5), k("reflectance"))}
     elif kind == "conductor":
@@ -152,6 +170,7 @@ def _material(ctx: _Ctx, name: str, v: Any, key: str) -> MaterialDesc:
             "eta": eta,
             "k": kk,
             "roughness": roughness(),
+            **lobe(),
             "specular_reflectance": _rgb(
                 ctx, v.get("specular_reflectance", 1.0), k("specular_reflectance")
             ),
@@ -168,6 +187,8 @@ def _material(ctx: _Ctx, name: str, v: Any, key: str) -> MaterialDesc:
             "int_ior": _ior(ctx, v.get("int_ior", "polypropylene"), k("int_ior")),
             "ext_ior": _ior(ctx, v.get("ext_ior", "air"), k("ext_ior")),
             "roughness": roughness(),
+            **lobe(),
+            "model": _choice(ctx, v.get("model", "jaxrt"), k("model"), PLASTIC_MODELS),
         }
     two_sided = _bool(ctx, v.get("two_sided", False), k("two_sided"))
     return MaterialDesc(name=name, kind=kind, params=params, two_sided=two_sided, key=key)
