@@ -3,7 +3,17 @@
 Camera space (Mitsuba's convention): +z looks forward, +y is up and +x is image
 *left*, so that the frame is right-handed.  Film coordinates are continuous pixels:
 (0, 0) is the top-left corner of the top-left pixel, x grows to the right and y
-downwards, so a box pixel filter samples ``pixel_index + u``.
+downwards, so a box pixel filter samples ``pixel_index + u``; a Gaussian filter
+samples ``pixel_index + 0.5 + offset`` with the offset drawn from the filter
+(:mod:`jaxrt.film_filter`), so a sample may land in a neighbouring pixel's area but
+still counts in its own pixel.  With ``film.filter_method: splat`` the Gaussian is
+applied as Mitsuba does instead: positions are uniform in the pixel (as for the box)
+and the film splats each sample over its neighbours (:mod:`jaxrt.film_splat`).
+
+Primary rays cover camera depths (camera-space z) from ``near_clip`` to
+``far_clip`` (Mitsuba's clip planes): ``t_min = near_clip / d_z`` and
+``t_max = far_clip / d_z`` along the unit direction (:func:`primary_t_max`).
+Secondary rays are not clipped.
 
 The thin lens follows the lecture's construction (Advanced Graphics, "Depth of
 Field"): the virtual screen is placed at the focus distance F, scaled so the field of
@@ -29,10 +39,11 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.errors import JaxrtInputError
+from jaxrt.film_filter import FILTERS
 from jaxrt.sampling.warp import square_to_uniform_disk_concentric, square_to_uniform_ngon
 from jaxrt.scene.description import CameraDesc, FilmDesc
 
-__all__ = ["CameraSpec", "CameraParams", "camera_from_desc", "generate_rays", "project_to_film"]
+__all__ = ["CameraSpec", "CameraParams", "camera_from_desc", "generate_rays", "primary_t_max", "project_to_film"]
 
 CAMERA_KINDS = ("pinhole", "thinlens")
 APERTURES = ("disc", "ngon")
@@ -49,6 +60,14 @@ class CameraSpec:
     - `blades`: number of n-gon vertices (>= 3); 0 for a disc so that equal cameras
       share one compiled program.
     - `width`, `height`: film size in pixels.
+    - `filter`: the pixel filter, ``"box"`` or ``"gaussian"`` (its table is in
+      :class:`CameraParams`).
+    - `filter_method`: ``"importance"`` (samples drawn from the filter, each in its
+      own pixel) or ``"splat"`` (Gaussian only: uniform positions splatted over the
+      filter's footprint, :mod:`jaxrt.film_splat`).  A box filter always has
+      ``"importance"``: both are the same estimator there.
+    - `splat_reach`: pixels a splat reaches on each side of its own pixel
+      (:func:`jaxrt.film_splat.splat_reach`); 0 unless splatting.
     """
 
     kind: str
@@ -56,6 +75,9 @@ class CameraSpec:
     blades: int
     width: int
     height: int
+    filter: str = "box"
+    filter_method: str = "importance"
+    splat_reach: int = 0
 
     def __post_init__(self):
         if self.kind not in CAMERA_KINDS:
@@ -66,6 +88,10 @@ class CameraSpec:
             raise ValueError(f"an n-gon aperture needs blades >= 3, got {self.blades!r}")
         if not (isinstance(self.width, int) and isinstance(self.height, int) and self.width > 0 and self.height > 0):
             raise ValueError(f"film size must be positive ints, got {self.width!r} x {self.height!r}")
+        if self.filter not in FILTERS:
+            raise ValueError(f"filter must be one of {FILTERS}, got {self.filter!r}")
+        if self.filter_method not in ("importance", "splat") or (self.filter_method == "splat" and self.filter != "gaussian"):
+            raise ValueError(f"filter_method must be 'importance', or 'splat' with a gaussian filter, got {self.filter_method!r}")
 
 
 @jax.tree_util.register_dataclass
@@ -82,6 +108,12 @@ class CameraParams:
     - `aperture_rotation`: () radians; n-gon vertex k lies at angle
       ``aperture_rotation + 2 pi k / blades`` from camera +x towards +y.
     - `near_clip`: () depth (camera z) at which primary rays start.
+    - `far_clip`: () depth (camera z) at which primary rays end (inf: never).
+    - `filter_pdf`, `filter_cdf`: (TABLE_SEGMENTS + 1,) the tabulated 1-D filter
+      density and CDF (:func:`jaxrt.film_filter.filter_table`), and `filter_radius`
+      () its radius in pixels; None for the box filter.
+    - `filter_stddev`: () the Gaussian's standard deviation in pixels (the splatting
+      film's weights); None for the box filter.
     """
 
     world_from_camera: Float[Array, "4 4"]
@@ -90,6 +122,11 @@ class CameraParams:
     focus_distance: Float[Array, ""]
     aperture_rotation: Float[Array, ""]
     near_clip: Float[Array, ""]
+    far_clip: Float[Array, ""] = dataclasses.field(default_factory=lambda: jnp.float32(jnp.inf))
+    filter_pdf: Float[Array, "m"] | None = None
+    filter_cdf: Float[Array, "m"] | None = None
+    filter_radius: Float[Array, ""] | None = None
+    filter_stddev: Float[Array, ""] | None = None
 
 
 def camera_from_desc(desc: CameraDesc, film: FilmDesc) -> tuple[CameraParams, CameraSpec]:
@@ -126,6 +163,17 @@ def camera_from_desc(desc: CameraDesc, film: FilmDesc) -> tuple[CameraParams, Ca
         raise bad("camera.world_from_camera", "expected a finite (4, 4) matrix")
     if desc.near_clip < 0.0:
         raise bad("camera.near_clip", f"expected >= 0, got {desc.near_clip}")
+    if not desc.far_clip > desc.near_clip:
+        raise bad("camera.far_clip", f"expected a depth > near_clip = {desc.near_clip}, got {desc.far_clip}")
+    if film.filter not in FILTERS:
+        raise bad("film.filter", f"expected one of {FILTERS}, got {film.filter!r}")
+    if film.filter == "gaussian" and not (0.0 < film.filter_stddev < math.inf):
+        raise bad("film.filter_stddev", f"expected a finite number > 0, got {film.filter_stddev}")
+    method = film.filter_method
+    if method not in ("importance", "splat"):
+        raise bad("film.filter_method", f"expected 'importance' or 'splat', got {method!r}")
+    if film.filter != "gaussian":
+        method = "importance"  # the box filter's two methods are one estimator
 
     thin = desc.kind == "thinlens"
     if thin:
@@ -155,8 +203,27 @@ def camera_from_desc(desc: CameraDesc, film: FilmDesc) -> tuple[CameraParams, Ca
         focus_distance=f32(desc.focus_distance),
         aperture_rotation=f32(math.radians(desc.aperture_rotation)),
         near_clip=f32(desc.near_clip),
+        far_clip=f32(desc.far_clip),
     )
-    spec = CameraSpec(kind=desc.kind, aperture=aperture, blades=blades, width=int(film.width), height=int(film.height))
+    if film.filter == "gaussian":
+        from jaxrt.film_filter import filter_table
+
+        pdf, cdf, radius = filter_table(film.filter_stddev)
+        params = dataclasses.replace(
+            params, filter_pdf=f32(pdf), filter_cdf=f32(cdf), filter_radius=f32(radius), filter_stddev=f32(film.filter_stddev)
+        )
+    from jaxrt.film_splat import splat_reach
+
+    spec = CameraSpec(
+        kind=desc.kind,
+        aperture=aperture,
+        blades=blades,
+        width=int(film.width),
+        height=int(film.height),
+        filter=film.filter,
+        filter_method=method,
+        splat_reach=splat_reach(film.filter_stddev) if method == "splat" else 0,
+    )
     return params, spec
 
 
@@ -229,6 +296,18 @@ def generate_rays(
     return origins, directions, t_min
 
 
+def primary_t_max(params: CameraParams, directions: Float[ArrayLike, "n 3"]) -> Float[Array, "n"]:
+    """(n,) ray parameter where camera rays with unit world `directions` reach the
+    far-clip plane ``z = far_clip`` of camera space: ``far_clip / d_z`` (inf for an
+    infinite far clip).  Like t_min it is measured from the ray origin, which lies in
+    the z = 0 plane for both camera kinds, so the clipped interval is exactly the
+    depths [near_clip, far_clip] (Mitsuba measures from the near plane instead:
+    the same interval)."""
+    d_z = jnp.asarray(directions, jnp.float32) @ params.world_from_camera[:3, 2]
+    # Camera rays always look forwards (d_z > 0); the guard only keeps it finite.
+    return params.far_clip / jnp.where(d_z > 0, d_z, 1.0)
+
+
 def project_to_film(
     params: CameraParams, spec: CameraSpec, points: Float[ArrayLike, "n 3"]
 ) -> tuple[Float[Array, "n 2"], Float[Array, "n"]]:
@@ -258,14 +337,39 @@ def project_to_film(
     return film_xy, z
 
 
+def film_offsets(params: CameraParams, spec: CameraSpec, u_film: Float[ArrayLike, "n 2"]) -> Float[Array, "n 2"]:
+    """(n, 2) film position of camera samples relative to their pixel's top-left
+    corner, from uniforms `u_film` in [0, 1)^2: ``u`` for the box filter; for the
+    Gaussian ``0.5 + offset`` with each axis's offset drawn independently from the
+    tabulated filter (:func:`jaxrt.film_filter.sample_filter_offset`).  A splatting
+    film takes ``u`` too: its filter is applied when the sample is added."""
+    u_film = jnp.asarray(u_film, jnp.float32)
+    if spec.filter == "box" or spec.filter_method == "splat":
+        return u_film
+    from jaxrt.film_filter import sample_filter_offset
+
+    return 0.5 + sample_filter_offset(params.filter_pdf, params.filter_cdf, params.filter_radius, u_film)
+
+
 def sample_primary_rays(params: CameraParams, spec: CameraSpec, width: int, key, sample, pixels):
-    """Camera rays of (pixel, sample) pairs: a uniform position inside each pixel (box
-    filter) and, for a thin lens, a point on the aperture, drawn from the render's
-    FILM and LENS streams.  `pixels` (n,) row-major indices into a film `width`
-    wide; `sample` a scalar or (n,).  Returns :func:`generate_rays`' triple."""
+    """Camera rays of (pixel, sample) pairs: a position in or around each pixel drawn
+    from its filter (:func:`film_offsets`) and, for a thin lens, a point on the
+    aperture, drawn from the render's FILM and LENS streams.  `pixels` (n,) row-major
+    indices into a film `width` wide; `sample` a scalar or (n,).  Returns
+    :func:`generate_rays`' triple (the far clip is :func:`primary_t_max`)."""
+    from jaxrt.sampling.rng import Purpose, uniforms
+
+    film_xy = sample_film_positions(params, spec, width, key, sample, pixels)
+    u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.kind == "thinlens" else None
+    return generate_rays(params, spec, film_xy, u_lens)
+
+
+def sample_film_positions(params: CameraParams, spec: CameraSpec, width: int, key, sample, pixels) -> Float[Array, "n 2"]:
+    """(n, 2) continuous film positions of (pixel, sample) pairs, from the render's
+    FILM stream: what :func:`sample_primary_rays` traces, recomputable from the
+    indices alone (the splatting film needs it when a path ends)."""
     from jaxrt.sampling.rng import Purpose, uniforms
 
     u_film = uniforms(key, sample, 0, Purpose.FILM, pixels, 2)
-    film_xy = jnp.stack([(pixels % width).astype(jnp.float32), (pixels // width).astype(jnp.float32)], axis=-1) + u_film
-    u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.kind == "thinlens" else None
-    return generate_rays(params, spec, film_xy, u_lens)
+    corner = jnp.stack([(pixels % width).astype(jnp.float32), (pixels // width).astype(jnp.float32)], axis=-1)
+    return corner + film_offsets(params, spec, u_film)

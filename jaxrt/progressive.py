@@ -5,7 +5,9 @@ few per call, so its path slots stay full: :mod:`jaxrt.integrators.path_refill`)
 so memory is independent of spp.  The pass is compiled once per scene structure
 (spec, array shapes) and cached; its compile time is reported apart from render time.  Alongside the sum the
 pass keeps the per-pixel sum of squares, so the variance of the estimate is known
-without a second render.
+without a second render.  A splatting film (``film.filter_method: splat``) keeps
+weighted sums instead and reports the ratio estimator's variance
+(:mod:`jaxrt.film_splat`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrt.camera import sample_primary_rays
+from jaxrt.camera import sample_film_positions, sample_primary_rays
+from jaxrt.film_splat import accumulate, develop, develop_jax, film_channels
 from jaxrt.integrators import INTEGRATORS
 from jaxrt.integrators import path_refill
 from jaxrt.integrators.path_refill import path_film, samples_per_call
@@ -33,6 +36,12 @@ class RenderResult:
     - `image`: (H, W, 3) float32 per-pixel sample mean (linear radiance).
     - `second_moment`: (H, W, 3) per-pixel mean of squared samples, so the variance of
       one sample is ``second_moment - image**2`` and that of the mean is that / spp.
+      For a splatting film (whose pixel is a weighted ratio over neighbouring
+      pixels' samples) it is the equivalent moment ``image**2 + (spp - 1) variance``,
+      so the moment formula ``(m2 - m1^2) / (spp - 1)`` gives back `variance`.
+    - `pixel_variance`: (H, W, 3) the variance of the pixel estimate where the film
+      provides it directly (splatting: the ratio estimator's delta-method
+      variance, :func:`jaxrt.film_splat.develop`), else None.
     - `spp`: samples per pixel actually taken; `seed`.
     - `compile_seconds`: tracing + XLA compilation (0 when cached); `render_seconds`:
       wall time of the sample passes only.
@@ -54,10 +63,15 @@ class RenderResult:
     interrupted: bool = False
     rr_terminated: int = 0
     counters: dict = dataclasses.field(default_factory=dict)
+    pixel_variance: np.ndarray | None = None
 
     @property
     def variance(self) -> np.ndarray:
-        """Per-pixel variance of the mean (H, W, 3), unbiased (divides by spp - 1)."""
+        """Per-pixel variance of the mean (H, W, 3), unbiased (divides by spp - 1);
+        for a splatting film the delta-method variance of its ratio (`pixel_variance`,
+        defined from spp 1 on: a pixel gathers samples of its neighbours too)."""
+        if self.pixel_variance is not None:
+            return self.pixel_variance
         if self.spp < 2:
             return np.full_like(self.image, np.nan)
         var_sample = np.maximum(self.second_moment - self.image**2, 0.0) * self.spp / (self.spp - 1)
@@ -78,6 +92,12 @@ def _sample_pass(scene: Scene, spec: SceneSpec, key, sample, total, total_sq):
     pixels = jnp.arange(spec.width * spec.height, dtype=jnp.int32)
     origins, directions, t_min = sample_primary_rays(scene.camera, spec.camera, spec.width, key, sample, pixels)
     radiance, counters = INTEGRATORS[spec.integrator](scene, spec, key, sample, pixels, origins, directions, t_min)
+    if spec.camera.filter_method == "splat":
+        film_xy = sample_film_positions(scene.camera, spec.camera, spec.width, key, sample, pixels)
+        total, total_sq = accumulate(
+            scene.camera, spec.camera, total, total_sq, pixels, film_xy, radiance, jnp.ones(pixels.shape, bool)
+        )
+        return total, total_sq, counters
     return total + radiance, total_sq + radiance * radiance, counters
 
 
@@ -99,17 +119,19 @@ def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax
     (pass ``k`` uses sample index ``k`` of ``key``).  Sampled directions, pdfs, MIS
     weights and RR decisions are detached inside the integrator, and ray traversal
     runs on detached rays, so the derivative is that of the unbiased estimator with
-    visibility held fixed.
+    visibility held fixed.  A splatting film gives its ratio ``sum w L / sum w``
+    (the weights hold no parameters).
     """
     n = spec.width * spec.height
-    zeros = jnp.zeros((n, 3), jnp.float32)
+    c1, c2 = film_channels(spec.camera)
+    zeros = jnp.zeros((n, c1), jnp.float32)
 
     def one(sample, total):
-        radiance, _, _ = _sample_pass(scene, spec, key, sample, total, jnp.zeros_like(total))
-        return radiance
+        total, _, _ = _sample_pass(scene, spec, key, sample, total, jnp.zeros((n, c2), jnp.float32))
+        return total
 
     total = jax.lax.fori_loop(0, spp, one, zeros)
-    return (total / spp).reshape(spec.height, spec.width, 3)
+    return develop_jax(total, spec.camera, spp).reshape(spec.height, spec.width, 3)
 _compiled: dict = {}
 
 
@@ -137,12 +159,18 @@ def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float
 def lower_pass(compiled_scene: CompiledScene):
     """The lowered (not compiled) sample pass of a scene, for inspecting its program."""
     scene, spec = compiled_scene.scene, compiled_scene.spec
-    zeros = jnp.zeros((spec.width * spec.height, 3), jnp.float32)
+    total, total_sq = _empty_films(spec)
     if _uses_refill(spec):
         return _jitted_refill_pass.lower(
-            scene, spec, path_refill.PATH_SLOTS, base_key(0), jnp.int32(0), jnp.int32(1), zeros, zeros
+            scene, spec, path_refill.PATH_SLOTS, base_key(0), jnp.int32(0), jnp.int32(1), total, total_sq
         )
-    return _jitted_pass.lower(scene, spec, base_key(0), jnp.int32(0), zeros, zeros)
+    return _jitted_pass.lower(scene, spec, base_key(0), jnp.int32(0), total, total_sq)
+
+
+def _empty_films(spec: SceneSpec):
+    c1, c2 = film_channels(spec.camera)
+    n = spec.width * spec.height
+    return jnp.zeros((n, c1), jnp.float32), jnp.zeros((n, c2), jnp.float32)
 
 
 def render(
@@ -176,8 +204,7 @@ def render(
         raise ValueError(f"spp must be >= 1, got {spp}")
     n = spec.width * spec.height
     key = base_key(seed)
-    total = jnp.zeros((n, 3), jnp.float32)
-    total_sq = jnp.zeros((n, 3), jnp.float32)
+    total, total_sq = _empty_films(spec)
     refill = _uses_refill(spec)
     if refill:
         # Path tracing runs several samples per call so that its path slots stay busy
@@ -220,9 +247,11 @@ def render(
         if bar is not None:
             bar.close()
     render_seconds = time.perf_counter() - start
-    scale = 1.0 / max(done, 1)
-    mean = np.asarray(total).reshape(spec.height, spec.width, 3) * scale
-    second = np.asarray(total_sq).reshape(spec.height, spec.width, 3) * scale
+    mean, second, variance = develop(np.asarray(total), np.asarray(total_sq), done, spec.camera)
+    shape = (spec.height, spec.width, 3)
+    mean, second = mean.reshape(shape), second.reshape(shape)
+    if variance is not None:
+        variance = variance.reshape(shape).astype(np.float32)
     return RenderResult(
         image=mean.astype(np.float32),
         second_moment=second.astype(np.float32),
@@ -234,5 +263,6 @@ def render(
         interrupted=interrupted,
         rr_terminated=rr_terminated,
         counters=totals,
+        pixel_variance=variance,
     )
 

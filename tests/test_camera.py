@@ -295,7 +295,8 @@ def test_camera_from_desc_converts_units_and_makes_float32_arrays():
     assert float(params.focus_distance) == pytest.approx(FOCUS)
     assert float(params.near_clip) == pytest.approx(0.25)
     leaves = jax.tree_util.tree_leaves(params)
-    assert len(leaves) == 6 and all(leaf.dtype == jnp.float32 for leaf in leaves)
+    assert float(params.far_clip) == math.inf  # the default; a box filter has no table
+    assert len(leaves) == 7 and all(leaf.dtype == jnp.float32 for leaf in leaves)
     assert params.world_from_camera.shape == (4, 4) and params.tan_half_fov.shape == (2,)
 
 

@@ -14,7 +14,8 @@ import jax
 import jax.numpy as jnp
 
 from jaxrt.bvh.traverse import closest_hit, occluded
-from jaxrt.integrators.surface import background, emitted, interaction, spawn_offset
+from jaxrt.camera import primary_t_max
+from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin
 from jaxrt.materials import albedo
 from jaxrt.sampling.rng import Purpose, uniforms
 from jaxrt.sampling.warp import square_to_cosine_hemisphere, to_world
@@ -23,13 +24,13 @@ from jaxrt.scene.compile import Scene, SceneSpec
 
 def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
     """**Returns:** ``(L (n, 3), {"rays": rays traced ()})``."""
-    hit = closest_hit(scene.bvh, origins, directions, t_min)
+    hit = closest_hit(scene.bvh, origins, directions, t_min, primary_t_max(scene.camera, directions))
     si = interaction(scene, spec, hit, directions)
     # Ambient occlusion treats every surface as two-sided: look from the ray's side.
     n = jnp.where(si.front[:, None], si.ng, -si.ng)
     u = uniforms(key, sample, 1, Purpose.AMBIENT_OCCLUSION, pixels, 2)
     wi = to_world(square_to_cosine_hemisphere(u), n)
-    origin = si.p + n * spawn_offset(si)
+    origin = offset_ray_origin(si.p, si.p_error, n, n)
     distance = scene.integrator.get("distance", jnp.float32(jnp.inf))
     # Invalid hits get an empty interval, so they cost one box test and no more.
     t_max = jnp.where(si.valid, distance, -jnp.inf)
@@ -43,7 +44,7 @@ def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, dir
 
 def normals_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
     """Shading normals mapped to colours, ``(n + 1) / 2``; black where nothing is hit."""
-    hit = closest_hit(scene.bvh, origins, directions, t_min)
+    hit = closest_hit(scene.bvh, origins, directions, t_min, primary_t_max(scene.camera, directions))
     si = interaction(scene, spec, hit, directions)
     radiance = jnp.where(si.valid[:, None], 0.5 * (si.ns + 1.0), 0.0)
     return radiance, {"rays": jnp.asarray(origins.shape[0])}

@@ -30,9 +30,10 @@ import jax.numpy as jnp
 from jax import lax
 
 from jaxrt.bvh.traverse import closest_hit, occluded
+from jaxrt.camera import primary_t_max
 from jaxrt.integrators.bsdf_dispatch import eval_bsdf, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
-from jaxrt.integrators.surface import background, emitted, interaction, spawn_offset
+from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin, triangle_point_error
 from jaxrt.lights import (
     AREA,
     DIRECTIONAL,
@@ -59,7 +60,10 @@ from jaxrt.sampling.warp import to_local, to_world
 from jaxrt.scene.compile import Scene, SceneSpec
 from jaxrt.vecmath import dot
 
-# Shadow rays stop this fraction short of the light so they do not hit it.
+# Shadow rays stop this fraction short of the light so they do not hit it.  For area
+# lights the end point is also moved off the light by its error bound (as the origin
+# is moved off the shading point), which matters far from the world origin, where a
+# sampled light point can lie millimetres behind its triangle.
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
 
 
@@ -82,11 +86,13 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
     distance = jnp.full(n, jnp.inf)
     direction = jnp.zeros((n, 3))
     is_area = kind == AREA
+    light_end = None  # (point, error bound, normal) of area-light samples
     if table.n_area:
         with jax.named_scope("emitter.area"):
             tri = scene.geometry.vertices[index]
             pa, na, pdf_area = sample_triangle(tri, u_pt)
             pa, pdf_area = lax.stop_gradient(pa), lax.stop_gradient(pdf_area)
+            light_end = (pa, triangle_point_error(lax.stop_gradient(tri), pa), lax.stop_gradient(na))
             to_light = pa - si.p
             d2 = dot(to_light, to_light)
             dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
@@ -197,9 +203,16 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
         True,
     )
     usable = valid & (p_nee > 0) & jnp.any(f > 0, axis=-1) & jnp.any(radiance > 0, axis=-1) & (w > 0)
-    # Shadow ray from the side of the surface the light is on.
-    side = jnp.where(dot(direction, si.ng) >= 0, 1.0, -1.0)[:, None]
-    origin = si.p + side * si.ng * spawn_offset(si)
+    # Shadow ray from the side of the surface the light is on, off both surfaces.
+    origin = offset_ray_origin(si.p, si.p_error, si.ng, direction)
+    if light_end is not None:
+        pa, pa_error, na = light_end
+        target = offset_ray_origin(pa, pa_error, na, -direction)
+        to_target = target - origin
+        d2 = dot(to_target, to_target)
+        reach = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
+        direction = jnp.where(is_area[:, None], to_target / reach[:, None], direction)
+        distance = jnp.where(is_area, reach, distance)
     t_max = jnp.where(usable, distance * _SHADOW_SHORTEN, -jnp.inf)
     origin, direction = lax.stop_gradient(origin), lax.stop_gradient(direction)
     if table.n_sphere:
@@ -224,7 +237,8 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
 class PathState:
     """Paths in flight, one per lane (all (n,) or (n, 3)).
 
-    ``o, d, t_min``: the ray of the next segment; ``throughput``: the path weight so
+    ``o, d, t_min, t_max``: the ray of the next segment (``t_max`` is the camera's
+    far clip for camera rays, inf after); ``throughput``: the path weight so
     far; ``radiance``: the estimate so far; ``active``: the path goes on;
     ``prev_pdf``, ``prev_delta``, ``prev_p``: the BSDF sample that made the ray and
     the vertex it left from (for the MIS weight of the emitter it finds); ``eta_scale``: the product of eta^2 over
@@ -236,6 +250,7 @@ class PathState:
     o: jax.Array
     d: jax.Array
     t_min: jax.Array
+    t_max: jax.Array
     throughput: jax.Array
     radiance: jax.Array
     active: jax.Array
@@ -248,12 +263,13 @@ class PathState:
     sample: jax.Array
 
     @staticmethod
-    def start(origins, directions, t_min, pixels, sample, active=None) -> PathState:
+    def start(origins, directions, t_min, pixels, sample, active=None, t_max=jnp.inf) -> PathState:
         n = origins.shape[0]
         return PathState(
             o=origins,
             d=directions,
             t_min=jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,)),
+            t_max=jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,)),
             throughput=jnp.ones((n, 3)),
             radiance=jnp.zeros((n, 3)),
             active=jnp.ones(n, bool) if active is None else active,
@@ -290,7 +306,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     table = scene.lights
     d, active, throughput, radiance = s.d, s.active, s.throughput, s.radiance
     hit = trace.closest_hit(
-        scene.bvh, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, jnp.inf, -jnp.inf)
+        scene.bvh, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, s.t_max, -jnp.inf)
     )
     rays = jnp.sum(active.astype(jnp.int32))
     si = interaction(scene, spec, hit, d)
@@ -367,12 +383,12 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     rr_dead = jnp.sum((go_on & ~survive).astype(jnp.int32))
     throughput = jnp.where((roulette & survive)[:, None], throughput / jnp.where(q > 0, q, 1.0)[:, None], throughput)
 
-    side = jnp.where(dot(wo, si.ng) >= 0, 1.0, -1.0)[:, None]
     state = dataclasses.replace(
         s,
-        o=si.p + side * si.ng * spawn_offset(si),
+        o=offset_ray_origin(si.p, si.p_error, si.ng, wo),
         d=wo,
         t_min=jnp.zeros(n),
+        t_max=jnp.full(n, jnp.inf),
         throughput=throughput,
         radiance=radiance,
         active=go_on & survive,
@@ -400,7 +416,8 @@ def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, d
         state, r, d = path_vertex(scene, spec, SHARDED, streams, state)
         return state, rays + r, rr_dead + d
 
-    carry = (PathState.start(origins, directions, t_min, pixels, sample), jnp.int32(0), jnp.int32(0))
+    t_max = primary_t_max(scene.camera, directions)
+    carry = (PathState.start(origins, directions, t_min, pixels, sample, t_max=t_max), jnp.int32(0), jnp.int32(0))
     # Under reverse-mode AD each vertex is recomputed rather than stored (its inputs
     # are the only residuals kept), so gradient memory grows with depth by one state.
     state, rays, rr_dead = lax.fori_loop(0, spec.max_depth, jax.checkpoint(vertex), carry)

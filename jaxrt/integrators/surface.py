@@ -24,8 +24,8 @@ class Interaction:
     unit geometric normal (the winding's, not flipped), ``ns`` (n, 3) unit shading
     normal (``ng`` without vertex normals), ``uv`` (n, 2), ``prim`` and ``material``
     (int32, clamped to 0 where invalid), ``front`` (the ray arrived on the side ``ng``
-    points to), ``t``, and ``magnitude`` (n, 1): the largest vertex coordinate of the
-    hit triangle, which bounds the float32 error of ``p``."""
+    points to), ``t``, and ``p_error`` (n, 3): a per-axis bound on how far the float32
+    ``p`` may lie from the true point on the triangle (:func:`point_error`)."""
 
     valid: jax.Array
     p: jax.Array
@@ -36,7 +36,7 @@ class Interaction:
     material: jax.Array
     front: jax.Array
     t: jax.Array
-    magnitude: jax.Array
+    p_error: jax.Array
 
 
 def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -> Interaction:
@@ -47,6 +47,7 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -
     b1, b2 = hit.b1[:, None], hit.b2[:, None]
     b0 = 1.0 - b1 - b2
     p = b0 * v[:, 0] + b1 * v[:, 1] + b2 * v[:, 2]
+    p_error = point_error(v, b0 * v[:, 0], b1 * v[:, 1], b2 * v[:, 2], p)
     ng = normalize(jnp.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]))
     if spec.has_shading_normals:
         n = scene.geometry.normals[prim]
@@ -69,7 +70,7 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -
         material=scene.geometry.material[prim],
         front=front,
         t=hit.t,
-        magnitude=jnp.max(jnp.abs(v), axis=(1, 2))[:, None],
+        p_error=p_error,
     )
 
 
@@ -95,13 +96,70 @@ def background(scene: Scene, spec: SceneSpec, direction: jax.Array) -> jax.Array
         return environment_radiance(scene.emitters, direction)
 
 
-def spawn_offset(si: Interaction) -> jax.Array:
-    """Distance (n, 1) to push secondary-ray origins off the surface along the normal.
+def gamma(n: int) -> float:
+    """pbrt's bound on the relative error of n float32 roundings, n eps / (1 - n eps)."""
+    eps = 2.0**-24
+    return n * eps / (1 - n * eps)
 
-    A float32 hit point interpolated from a triangle carries an error of a few ulps of
-    the triangle's largest coordinate, and the watertight test's own t has about ten;
-    2^-18 (64 ulps) of that magnitude clears both.  It is deliberately local: an
-    offset scaled by the whole scene's size (a large floor) would lift every ray
-    visibly and bias short-range occlusion.
+
+# The watertight test works on vertices relative to the ray origin, so its own
+# error scales with the triangle's extent, not with its distance from the world
+# origin: an origin closer to the plane than a few ulps of that extent can still see
+# the surface it left (pbrt-v4 rejects such hits with a per-test t bound instead).
+_TEST_ERROR = 16 * 2.0**-24
+
+
+def point_error(v: jax.Array, bv0: jax.Array, bv1: jax.Array, bv2: jax.Array, p: jax.Array) -> jax.Array:
+    """Per-axis error bound (n, 3) of ``p = b0 v0 + b1 v1 + b2 v2`` in float32.
+
+    The interpolation's rounding, ``gamma(4) * sum_i |b_i v_i|`` (pbrt-v4's bound,
+    Pharr et al., 4th ed., 6.8.4, with its constant 7 cut to what this evaluation
+    needs: three roundings per term, plus one for weights that sum to 1 only within
+    an ulp because ``b0 = 1 - b1 - b2`` is itself rounded), plus ``_TEST_ERROR``
+    times the triangle's extent around ``p`` for the intersection test's own
+    rounding.  Near 1e4 the first term is 2.4 mm per axis; near the origin the
+    second keeps the bound non-zero on axis-aligned planes, where the first
+    vanishes.  (Any weights give a point of the triangle's plane, so the test's
+    error in the barycentrics themselves does not count.)
+
+    **Arguments:** `v` (n, 3, 3) the vertices, `bv0`, `bv1`, `bv2` (n, 3) the
+    products ``b_i v_i``, `p` (n, 3) their sum.
     """
-    return 2.0**-18 * jnp.maximum(si.magnitude, jnp.max(jnp.abs(si.p), axis=-1, keepdims=True)) + 1e-30
+    extent = jnp.max(jnp.abs(v - p[:, None, :]), axis=(1, 2))[:, None]
+    return gamma(4) * (jnp.abs(bv0) + jnp.abs(bv1) + jnp.abs(bv2)) + _TEST_ERROR * extent
+
+
+def triangle_point_error(v: jax.Array, p: jax.Array) -> jax.Array:
+    """:func:`point_error` for a point with non-negative barycentrics summing to one
+    (a light sample from :func:`jaxrt.lights.area.sample_triangle`, whose weights
+    are rounded like the hit's), bounding ``sum_i |b_i v_i|`` by ``max_i |v_i|`` per
+    axis."""
+    extent = jnp.max(jnp.abs(v - p[:, None, :]), axis=(1, 2))[:, None]
+    return gamma(4) * jnp.max(jnp.abs(v), axis=1) + _TEST_ERROR * extent
+
+
+def offset_ray_origin(p: jax.Array, p_error: jax.Array, ng: jax.Array, w: jax.Array) -> jax.Array:
+    """Move points (n, 3) off their surface, to the side of `ng` that `w` points to,
+    just past their error box (pbrt-v4's ``OffsetRayOrigin``).
+
+    The box of half-widths `p_error` around ``p`` holds the true surface point; its
+    extent along the unit normal `ng` is ``dot(|ng|, p_error)``, so moving that far
+    along ``+-ng`` puts the origin on the chosen side of the surface.  Each coordinate
+    is then rounded one ulp further away, so the float32 addition cannot bring it
+    back.  Cost: about 20 elementwise operations per ray.
+
+    **Arguments:** `p`, `p_error`, `ng` (unit), `w` (n, 3): points, their error
+    bounds, geometric normals and the directions the new rays leave along.
+
+    **Returns:** (n, 3) ray origins, detached from derivatives.
+    """
+    # Ray origins only feed ray queries, which run on detached rays anyway (and
+    # nextafter has no derivative).
+    p, p_error, ng, w = (jax.lax.stop_gradient(x) for x in (p, p_error, ng, w))
+    d = jnp.sum(jnp.abs(ng) * p_error, axis=-1, keepdims=True)
+    offset = d * ng
+    offset = jnp.where(jnp.sum(w * ng, axis=-1, keepdims=True) < 0, -offset, offset)
+    po = p + offset
+    po = jnp.where(offset > 0, jnp.nextafter(po, jnp.inf), jnp.where(offset < 0, jnp.nextafter(po, -jnp.inf), po))
+    return po
+

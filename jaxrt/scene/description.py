@@ -31,6 +31,7 @@ class CameraDesc:
     fov: float  # full field of view in degrees along `fov_axis`
     fov_axis: str  # "x" | "y"
     near_clip: float = 1e-4  # primary rays start at this camera-space depth (a plane z = near_clip)
+    far_clip: float = float("inf")  # and end at this depth (> near_clip); secondary rays are not clipped
     aperture_radius: float = 0.0  # thin lens only, scene units
     focus_distance: float = 1.0  # thin lens only, distance of the in-focus plane along +z
     aperture: str = "disc"  # "disc" | "ngon"
@@ -43,7 +44,9 @@ class FilmDesc:
     width: int
     height: int
     spp: int
-    filter: str = "box"  # box pixel filter (the only one so far)
+    filter: str = "box"  # "box" | "gaussian" (Mitsuba 3's, sampled: see jaxrt.film_filter)
+    filter_stddev: float = 0.5  # gaussian only: standard deviation in pixels (radius 4 stddev)
+    filter_method: str = "importance"  # "importance" | "splat" (Mitsuba's estimator: see jaxrt.film_splat)
 
 
 @dataclasses.dataclass(frozen=True)

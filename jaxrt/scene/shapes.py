@@ -96,6 +96,36 @@ def sphere(center=(0.0, 0.0, 0.0), radius: float = 1.0, subdivisions: int = 4) -
     return MeshArrays(vertices, np.asarray(ico.faces, dtype=np.int64), unit, None)
 
 
+def disk(segments: int = 256) -> MeshArrays:
+    """Mitsuba's unit disk (radius 1, plane z = 0, centre at the origin, normal +z) as
+    a fan of `segments` triangles around its centre.
+
+    The rim polygon's circumradius is ``sqrt(2 pi / (segments sin(2 pi / segments)))``
+    (slightly above 1), so the polygon's area is exactly pi and an area light on it
+    keeps the power of Mitsuba's analytic disk.  UVs are Mitsuba's polar ones, ``u =
+    r`` (0 at the centre, 1 on the rim) and ``v = phi / (2 pi)``, interpolated
+    linearly inside each triangle; the fan therefore has its own centre vertex per
+    triangle (at the triangle's mid angle) and a seam at phi = 0, where the rim
+    vertex is duplicated with v = 0 and v = 1.  Vertex normals are +z.
+    """
+    n = int(segments)
+    if n < 3:
+        raise ValueError(f"a disk needs at least 3 segments, got {n}")
+    radius = float(np.sqrt(2 * np.pi / (n * np.sin(2 * np.pi / n))))
+    phi = 2 * np.pi * np.arange(n + 1) / n
+    rim = np.stack([radius * np.cos(phi), radius * np.sin(phi), np.zeros(n + 1)], axis=1)
+    rim[n] = rim[0]  # the seam vertex repeats the first exactly, so the fan stays watertight
+    centres = np.zeros((n, 3))
+    vertices = np.concatenate([centres, rim])
+    k = np.arange(n)
+    faces = np.stack([k, n + k, n + k + 1], axis=1).astype(np.int64)
+    uvs = np.concatenate(
+        [np.stack([np.zeros(n), (k + 0.5) / n], axis=1), np.stack([np.ones(n + 1), np.arange(n + 1) / n], axis=1)]
+    )
+    normals = np.tile([0.0, 0.0, 1.0], (2 * n + 1, 1))
+    return MeshArrays(vertices, faces, normals, uvs)
+
+
 # --------------------------------------------------------------------------------------
 # mesh files
 
@@ -264,6 +294,26 @@ def clean_mesh(mesh: MeshArrays, source: str) -> tuple[MeshArrays, CleanReport]:
         uvs, why_uvs = None, "some UVs are NaN or Inf"
     report = CleanReport(int(degenerate.sum()), why_normals, why_uvs)
     return MeshArrays(v, kept, normals, uvs), report
+
+
+def smooth_vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) unit vertex normals: the face normals around each vertex weighted by the
+    face's angle at that vertex (Thuermer and Wuethrich 1998, the weighting Mitsuba 3
+    uses for meshes stored without normals), so the result does not depend on how a
+    polygon was split into triangles.  A vertex whose faces cancel keeps +z."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    p = v[f]  # (F, 3 corners, 3)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    out = np.zeros_like(v)
+    for c in range(3):
+        a = p[:, (c + 1) % 3] - p[:, c]
+        b = p[:, (c + 2) % 3] - p[:, c]
+        cos = np.sum(a * b, 1) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+        np.add.at(out, f[:, c], n * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
+    length = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(length > 1e-12, out / np.maximum(length, 1e-300), [0.0, 0.0, 1.0])
 
 
 def transform_mesh(mesh: MeshArrays, world_from_object: np.ndarray) -> MeshArrays:

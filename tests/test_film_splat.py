@@ -1,0 +1,139 @@
+"""The splatting film (``film.filter_method: splat``, Mitsuba 3's estimator): it
+converges to the same filtered image as filter importance sampling, with the
+per-pixel variance the filter's effective sample count predicts, and its
+delta-method variance estimate matches the variance across seeds."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxrt
+from jaxrt.errors import SceneError
+from jaxrt.film_filter import gaussian_filter, gaussian_filter_cdf
+from jaxrt.progressive import render_image
+from jaxrt.sampling.rng import base_key
+from jaxrt.scene import load_description
+
+
+def _film(width, height, method, stddev):
+    return {"width": width, "height": height, "filter": "gaussian", "filter_stddev": stddev, "filter_method": method}
+
+
+def _half_plane(method: str, stddev: float = 1.0):
+    # The emitter covers camera x < 0, i.e. film x > 8 (camera +x is image left).
+    return {
+        "camera": {"fov": 60, "look_at": {"origin": [0, 0, 0], "target": [0, 0, 1], "up": [0, 1, 0]}},
+        "film": _film(16, 2, method, stddev),
+        "integrator": {"type": "path", "max_depth": 1},
+        "shapes": [
+            {
+                "type": "rectangle",
+                "material": {"type": "diffuse", "reflectance": 0.5},
+                "emitter": {"type": "area", "radiance": 1.0, "two_sided": True},
+                "transform": [{"scale": [10, 10, 1]}, {"translate": [-10, 0, 1]}],
+            }
+        ],
+    }
+
+
+@pytest.mark.parametrize("method", ["importance", "splat"])
+def test_both_methods_blur_a_sharp_edge_by_the_filter_profile(method):
+    """Pixel centre c of a half-plane edge at film x = 8 converges to CDF(c - 8)
+    either way; the splatted pixels lie within their own delta-method error bars.
+    (The image's first and last 4 columns are flat, so the border's renormalised
+    footprint does not change them.)"""
+    stddev, spp = 1.0, 1024
+    cs = jaxrt.load_scene(_half_plane(method, stddev))
+    assert cs.spec.camera.filter_method == method
+    r = jaxrt.render(cs, spp=spp, seed=3, progress=False)
+    value = r.image[..., 0].mean(axis=0)
+    expected = gaussian_filter_cdf(np.arange(16) + 0.5 - 8, stddev)
+    se = np.sqrt(r.variance[..., 0].mean(axis=0) / 2)  # two rows
+    if method == "importance":
+        se = np.sqrt(np.maximum(expected * (1 - expected), 1e-12) / (2 * spp))
+    assert np.all(np.abs(value - expected) <= 4.5 * se + 2e-6), np.stack([value, expected, se])
+
+
+def _flat(method: str, size: int, integrator: dict | None = None):
+    """A diffuse plane filling the view under a constant sky: every pixel has the same
+    mean and per-sample variance (NEE of the uniformly sampled sky is noisy)."""
+    return {
+        "camera": {"fov": 40, "look_at": {"origin": [0, 0, 1], "target": [0, 0, 0], "up": [0, 1, 0]}},
+        "film": _film(size, size, method, 0.5),
+        "integrator": integrator or {"type": "path", "max_depth": 2},
+        "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "reflectance": 0.8}, "transform": [{"scale": 50}]}],
+        "emitters": [{"type": "constant", "radiance": 1.0}],
+    }
+
+
+def _splat_gain(stddev: float) -> float:
+    """Variance of one sample per pixel over that of the splatted pixel at equal spp:
+    with per-sample variance s2 the ratio's is s2 sum w^2 / (sum w)^2, and spp
+    uniform samples per unit of film area make that s2 int f^2 / (spp (int f)^2);
+    the filter is separable, so the gain is ((int f1)^2 / int f1^2)^2 (pi for
+    stddev 0.5, truncation aside)."""
+    x = np.linspace(-4 * stddev, 4 * stddev, 200001)
+    f = gaussian_filter(x, stddev)
+    return (np.trapezoid(f, x) ** 2 / np.trapezoid(f * f, x)) ** 2
+
+
+def test_splat_variance_is_lower_by_the_filters_gain_and_its_estimate_matches_across_seeds():
+    size, spp, seeds = 20, 4, 24
+    renders = {}
+    for method in ("importance", "splat"):
+        cs = jaxrt.load_scene(_flat(method, size))
+        renders[method] = [jaxrt.render(cs, spp=spp, seed=s, progress=False) for s in range(seeds)]
+    inner = (slice(2, -2), slice(2, -2))  # away from the border's thinner footprint
+    imp = renders["importance"]
+    images = np.stack([r.image for r in renders["splat"]])
+    assert abs(images[:, 2:-2, 2:-2].mean() / np.stack([r.image for r in imp]).mean() - 1) < 0.01
+    across = images.var(axis=0, ddof=1)[inner].mean()
+    var_importance = np.mean([r.variance[inner].mean() for r in imp])
+    gain = _splat_gain(0.5)
+    assert gain == pytest.approx(np.pi, rel=0.01)
+    assert var_importance / across == pytest.approx(gain, rel=0.2), (var_importance, across)
+    # (c) The delta-method estimate agrees with the variance across seeds.
+    delta = np.mean([r.variance[inner].mean() for r in renders["splat"]])
+    assert delta / across == pytest.approx(1.0, rel=0.15), (delta, across)
+    # second_moment is the equivalent per-sample moment of that variance.
+    r = renders["splat"][0]
+    np.testing.assert_allclose((r.second_moment - r.image**2) / (spp - 1), r.variance, rtol=1e-3, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "integrator", [{"type": "path", "max_depth": 3}, {"type": "ao"}, {"type": "normals"}], ids=lambda i: i["type"]
+)
+def test_splat_renders_are_finite_at_low_spp(integrator):
+    cs = jaxrt.load_scene(_flat("splat", 9, integrator))
+    for spp in (1, 4):
+        r = jaxrt.render(cs, spp=spp, seed=1, progress=False)
+        assert np.all(np.isfinite(r.image)) and np.all(np.isfinite(r.variance)) and r.image.max() > 0, spp
+    # The differentiable full-batch schedule computes the slot-refill render's
+    # estimate, and its derivative: the image is linear in the sky's radiance, so
+    # d image / d scale at scale 1 is the image.
+    if integrator["type"] == "path":
+        sky = cs.scene.emitters.constant_radiance
+
+        def image(scale):
+            emitters = dataclasses.replace(cs.scene.emitters, constant_radiance=sky * scale)
+            return render_image(dataclasses.replace(cs.scene, emitters=emitters), cs.spec, base_key(1), 4)
+
+        value, slope = jax.jvp(image, (jnp.float32(1.0),), (jnp.float32(1.0),))
+        np.testing.assert_allclose(np.asarray(value), r.image, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(slope), r.image, rtol=1e-4, atol=1e-6)
+
+
+def test_loader_checks_filter_method():
+    shapes = [{"type": "rectangle", "material": {"type": "diffuse", "reflectance": 0.5}}]
+    assert load_description({"camera": {}, "shapes": shapes}).film.filter_method == "importance"
+    for bad in ("splatting", 1, None):
+        with pytest.raises(SceneError, match="film.filter_method"):
+            load_description({"camera": {}, "film": {"filter": "gaussian", "filter_method": bad}, "shapes": shapes})
+    # With the box filter both methods are one estimator: accepted, and one program.
+    box = jaxrt.load_scene({"camera": {}, "film": {"width": 4, "height": 4, "filter_method": "splat"}, "shapes": shapes})
+    assert box.spec.camera.filter_method == "importance"
