@@ -246,10 +246,22 @@ def test_env_floor_covers_pixels_with_radiance():
     img[3, 5] = [1e4, 1e4, 1e4]
     img[0, 0] = [1e-8, 0, 0]  # tiny radiance in the pole row
     img[6, 9] = [0.5, -0.5, 0.0]  # luminance < 0 but some radiance
-    env = environment_map(img)
-    pdf = np.asarray(env.dist.pdf)
-    assert pdf[0, 0] > 0 and pdf[6, 9] > 0 and pdf[3, 5] > 0
-    assert np.count_nonzero(pdf) == 3
+    for convention in ("mitsuba", "lecture"):
+        env = environment_map(img, convention=convention)
+        pdf = np.asarray(env.dist.pdf)
+        assert pdf[0, 0] > 0 and pdf[6, 9] > 0 and pdf[3, 5] > 0
+        # The bilinear lookup blends a texel into the neighbouring cells (columns and
+        # rows on both sides, in both layouts), so the floor covers them too: 3 x 3
+        # cells per radiant texel, 3 x 2 for the one in the top row.
+        assert np.count_nonzero(pdf) == 3 * 2 + 3 * 3 + 3 * 3, convention
+        # Every cell in which the looked-up radiance is not zero has a density.
+        g = (np.arange(5) + 0.5) / 5
+        cu, cv = np.meshgrid(np.arange(16), np.arange(8))
+        u, v = np.broadcast_arrays((cu[..., None, None] + g) / 16, (cv[..., None, None] + g[:, None]) / 8)
+        uv = np.stack([u, v], -1)
+        d = to_dir[convention](jnp.asarray(uv.reshape(-1, 2), jnp.float32))
+        lit = np.abs(np.asarray(env_radiance_jit(env, d))).sum(-1).reshape(8, 16, 25).max(-1) > 0
+        assert np.all(pdf[lit] > 0), convention
 
 
 def test_env_rotation_looks_up_rotated_direction():
@@ -277,11 +289,21 @@ def test_env_bilinear_lookup():
     img[1, 0] = 1.0
     img[1, 7] = 3.0
     env = environment_map(img, scale=2.0)
-    # u = 0 lies half way between the centres of columns 7 and 0 (wrap), v at row 1.
-    d = to_dir["mitsuba"](jnp.asarray([[0.0, 1.5 / 4]], jnp.float32))
-    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, d)), [[4.0, 4.0, 4.0]], rtol=1e-4)
+    # u = 0 lies half way between the centres of columns 7 and 0 (wrap).  Mitsuba's
+    # rows run from pole to pole: row 1 of 4 is at v = 1/3 (its envmap scales v by
+    # H - 1), and half way to row 2 the value is halved.
+    d = to_dir["mitsuba"](jnp.asarray([[0.0, 1.0 / 3], [0.0, 1.5 / 3], [0.0, 1.5 / 4]], jnp.float32))
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, d))[:2], [[4.0] * 3, [2.0] * 3], rtol=1e-4)
+    # ... which is not the pixel-centre lookup: at row 1's centre, v = 1.5 / 4, Mitsuba
+    # is 1/8 of a row past row 1 (y = 0.375 * 3 = 1.125), so 4 * 7/8.
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, d))[2], [3.5] * 3, rtol=1e-4)
     # Scaling a direction changes nothing.
-    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, 7.0 * d)), [[4.0, 4.0, 4.0]], rtol=1e-4)
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(env, 7.0 * d))[:1], [[4.0, 4.0, 4.0]], rtol=1e-4)
+    # The lecture convention interpolates between pixel centres in v too (the same
+    # (u, v) indexes the image in both conventions; only the direction differs).
+    lecture = environment_map(img, scale=2.0, convention="lecture")
+    d = to_dir["lecture"](jnp.asarray([[0.0, 1.5 / 4]], jnp.float32))
+    np.testing.assert_allclose(np.asarray(env_radiance_jit(lecture, d)), [[4.0, 4.0, 4.0]], rtol=1e-4)
 
 
 def test_env_constant_map_is_uniform():

@@ -127,7 +127,7 @@ def _decode_rgbe_scanlines(data: bytes, pos: int, n_lines: int, width: int, path
     return planes.reshape(n_lines, 4, width).transpose(0, 2, 1)
 
 
-def read_hdr(path: PathLike) -> np.ndarray:
+def read_hdr(path: PathLike, *, bin_centre: bool = True) -> np.ndarray:
     """Read a Radiance RGBE (.hdr) image.
 
     The header needs the `#?` magic (`#?RADIANCE`, `#?RGBE`, ...) and
@@ -138,11 +138,13 @@ def read_hdr(path: PathLike) -> np.ndarray:
 
     Conversion, Radiance's own (centre of the quantisation bin):
     value = (m + 0.5) * 2**(e - 136) = (m + 0.5) / 256 * 2**(e - 128); 0 where e == 0.
-    (stb_image and Walter's rgbe.c use m * 2**(e - 136), without the + 0.5.)
+    (stb_image, Walter's rgbe.c, Mitsuba 3 and pbrt-v4 use m * 2**(e - 136), without
+    the + 0.5: pass ``bin_centre=False`` for that; it reads 0.2-0.4 % darker.)
 
     **Arguments:**
 
     - `path`: the .hdr file.
+    - `bin_centre`: add Radiance's + 0.5 to the mantissa (default) or not.
 
     **Returns:** (H, W, 3) float32 linear values.
     """
@@ -152,7 +154,7 @@ def read_hdr(path: PathLike) -> np.ndarray:
     rgbe = _decode_rgbe_scanlines(data, pos, int(n_major), int(n_minor), path)
     exponent = rgbe[..., 3].astype(np.int32)
     scale = np.where(exponent == 0, np.float32(0), np.ldexp(np.float32(1), exponent - 136))
-    rgb = (rgbe[..., :3].astype(np.float32) + np.float32(0.5)) * scale[..., None]
+    rgb = (rgbe[..., :3].astype(np.float32) + np.float32(0.5 if bin_centre else 0.0)) * scale[..., None]
     if np.any(divisor != 1):
         rgb = (rgb / divisor).astype(np.float32)
     y_sign, x_sign = (major[0], minor[0]) if major[1] == "Y" else (minor[0], major[0])

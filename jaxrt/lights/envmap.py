@@ -125,17 +125,34 @@ class EnvironmentMap:
     convention: str = dataclasses.field(default="mitsuba", metadata=dict(static=True))
 
 
-def sampling_weights(image: ArrayLike, scale: ArrayLike = 1.0) -> np.ndarray:
-    """(H, W) host-side NEE weights: ``luminance * sin(theta_row_centre)``, floored.
+def _dilate(x: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
+    """Max over the neighbours whose texels the bilinear lookup blends into a cell:
+    columns i - 1 .. i + 1 (wrapping), rows j + d for d in `rows` (clamped)."""
+    x = np.maximum(np.maximum(x, np.roll(x, 1, axis=1)), np.roll(x, -1, axis=1))
+    h = x.shape[0]
+    return np.max([x[np.clip(np.arange(h) + d, 0, h - 1)] for d in rows], axis=0)
 
-    See :data:`PDF_FLOOR` for the floor on pixels with radiance.
+
+def sampling_weights(image: ArrayLike, scale: ArrayLike = 1.0, convention: str = "mitsuba") -> np.ndarray:
+    """(H, W) host-side NEE weights, one per pixel cell, ``luminance *
+    sin(theta_row_centre)``, floored.
+
+    The floor (:data:`PDF_FLOOR`) goes to every cell into which the bilinear lookup
+    (:func:`_bilinear`) blends a texel with radiance: the neighbouring columns and
+    rows (with pixel centres a cell blends its neighbours up to half a texel in; with
+    Mitsuba's rows from pole to pole, cell j spans y = v (H - 1) from j - j/H to
+    j + 1 - (j + 1)/H, which also reaches rows j - 1 and j + 1).  A zero weight where
+    the looked-up radiance is not zero would bias NEE.  (Dilating the weights themselves
+    the same way was measured on envmap-sun.xml: it spreads the sun's samples over
+    9 cells and raised relMSE by 10 %, so only the floor is dilated.)
     """
     img = np.asarray(image, np.float64) * np.broadcast_to(np.asarray(scale, np.float64), (3,))
     h = img.shape[0]
+    rows = (-1, 0, 1)
     lum = np.maximum(img @ np.asarray(REC709_LUMINANCE, np.float64), 0.0)
     sin_theta = np.sin(math.pi * (np.arange(h) + 0.5) / h)
     w = lum * sin_theta[:, None]
-    has_radiance = np.any(img > 0, axis=-1)
+    has_radiance = _dilate(np.any(img > 0, axis=-1).astype(np.float64), rows) > 0
     mean = w.mean()
     if mean > 0:
         w = np.where(has_radiance, np.maximum(w, PDF_FLOOR * mean), w)
@@ -171,7 +188,7 @@ def environment_map(
         image=jnp.asarray(img),
         to_world=jnp.asarray(rot, jnp.float32),
         scale=jnp.asarray(scale3),
-        dist=build_piecewise_2d(sampling_weights(img, scale3)),
+        dist=build_piecewise_2d(sampling_weights(img, scale3, convention)),
         convention=convention,
     )
 
@@ -192,11 +209,18 @@ def _to_map(env: EnvironmentMap, d: Array) -> Array:
     return jnp.asarray(d, jnp.float32) @ env.to_world
 
 
-def _bilinear(image: Array, uv: Array) -> Array:
-    """Bilinear interpolation between pixel centres, wrapping in u, clamping in v."""
+def _bilinear(image: Array, uv: Array, rows_span_poles: bool = False) -> Array:
+    """Bilinear interpolation wrapping in u, clamping in v.
+
+    Columns sit at pixel centres (u = (i + 1/2) / W).  Rows sit at pixel centres too,
+    except with `rows_span_poles`, Mitsuba 3's layout, where row j sits at
+    v = j / (H - 1): the first and last rows are the poles (Mitsuba's ``envmap``
+    scales v by H - 1, so its lookup differs from the centred one by up to half a row
+    near the poles and not at all at the horizon).
+    """
     h, w = image.shape[:2]
     x = uv[..., 0] * w - 0.5
-    y = uv[..., 1] * h - 0.5
+    y = uv[..., 1] * (h - 1) if rows_span_poles else uv[..., 1] * h - 0.5
     x0 = jnp.floor(x)
     y0 = jnp.floor(y)
     fx = (x - x0)[..., None]
@@ -214,7 +238,7 @@ def env_radiance(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array
     """Radiance (n, 3), W / (sr m^2), arriving along world directions `d` (from the
     environment towards the scene, looked up at the direction `d` points to)."""
     uv = direction_to_uv(_to_map(env, d), env.convention)
-    return _bilinear(env.image, uv) * env.scale
+    return _bilinear(env.image, uv, rows_span_poles=env.convention == "mitsuba") * env.scale
 
 
 def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n"]:

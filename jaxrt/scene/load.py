@@ -15,6 +15,7 @@ and the ``materials`` section in :mod:`jaxrt.scene.material_params`.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 import warnings
@@ -61,14 +62,15 @@ from jaxrt.scene.transform_ops import _shape_transform, _transform, _transform_o
 __all__ = ["load_description", "CONDUCTORS", "IOR_NAMES"]
 
 TOP_KEYS = ("camera", "film", "integrator", "materials", "shapes", "emitters")
-CAMERA_KEYS = ("type", "fov", "fov_axis", "near_clip", "transform", "look_at")
+CAMERA_KEYS = ("type", "fov", "fov_axis", "near_clip", "far_clip", "transform", "look_at")
 THINLENS_KEYS = ("aperture_radius", "focus_distance", "aperture")
-SHAPE_KEYS = ("type", "name", "material", "transform", "flip_normals", "emitter")
+SHAPE_KEYS = ("type", "name", "material", "transform", "flip_normals", "flip_tex_coords", "emitter")
 SHAPE_EXTRA_KEYS = {
-    "mesh": ("file",),
+    "mesh": ("file", "normals"),
     "rectangle": (),
     "cube": (),
     "sphere": ("center", "radius", "subdivisions"),
+    "disk": ("segments",),
 }
 EMITTER_KEYS = {
     "point": ("type", "position", "intensity", "ies", "direction", "ies_rotation", "ies_flux"),
@@ -76,7 +78,7 @@ EMITTER_KEYS = {
     "projector": ("type", "position", "direction", "up", "intensity", "image", "fov", "fov_y", "encoding", "gamma"),
     "directional": ("type", "direction", "irradiance"),
     "constant": ("type", "radiance"),
-    "envmap": ("type", "file", "scale", "convention", "transform"),
+    "envmap": ("type", "file", "scale", "convention", "transform", "rgbe_decode"),
     "skybox": ("type", "folder", "scale", "flip_sides"),
 }
 # How NEE samples the environment: `auto` is importance sampling for an envmap, the
@@ -84,7 +86,13 @@ EMITTER_KEYS = {
 ENV_SAMPLING_MODES = ("auto", "importance", "tessellated", "uniform")
 ENVIRONMENT_KINDS = ("constant", "envmap", "skybox")
 MAX_SPHERE_SUBDIVISIONS = 8
+MIN_DISK_SEGMENTS = 8
+MAX_DISK_SEGMENTS = 1 << 16
 SPOT_FALLOFFS = ("smoothstep", "mitsuba")
+# A mesh file's vertex normals: `file` keeps what the file stores (none if it has
+# none); `smooth` computes angle-weighted ones where the file has none (Mitsuba 3's
+# behaviour); `flat` ignores them (Mitsuba's face_normals).
+MESH_NORMALS = ("file", "smooth", "flat")
 
 
 # --------------------------------------------------------------------------------------
@@ -127,6 +135,9 @@ def _camera(ctx: _Ctx, v: Any) -> CameraDesc:
         fov_axis=_choice(ctx, v.get("fov_axis", "x"), "camera.fov_axis", ("x", "y")),
         near_clip=_number(ctx, v.get("near_clip", 1e-4), "camera.near_clip", lo=0.0, lo_open=True),
     )
+    fields["far_clip"] = _number(
+        ctx, v.get("far_clip", math.inf), "camera.far_clip", lo=fields["near_clip"], lo_open=True, allow_inf=True
+    )
     if kind == "thinlens":
         fields["aperture_radius"] = _number(
             ctx, v["aperture_radius"], "camera.aperture_radius", lo=0.0, lo_open=True
@@ -154,12 +165,18 @@ def _camera(ctx: _Ctx, v: Any) -> CameraDesc:
 
 
 def _film(ctx: _Ctx, v: Any) -> FilmDesc:
-    v = _mapping(ctx, v, "film", ("width", "height", "spp", "filter"))
+    v = _mapping(ctx, v, "film", ("width", "height", "spp", "filter", "filter_stddev", "filter_method"))
+    filt = _choice(ctx, v.get("filter", "box"), "film.filter", ("box", "gaussian"))
+    if "filter_stddev" in v and filt != "gaussian":
+        raise ctx.error("film.filter_stddev", "only film.filter: gaussian takes a standard deviation")
     return FilmDesc(
         width=_int(ctx, v.get("width", 256), "film.width", lo=1),
         height=_int(ctx, v.get("height", 256), "film.height", lo=1),
         spp=_int(ctx, v.get("spp", 16), "film.spp", lo=1),
-        filter=_choice(ctx, v.get("filter", "box"), "film.filter", ("box",)),
+        filter=filt,
+        filter_stddev=_number(ctx, v.get("filter_stddev", 0.5), "film.filter_stddev", lo=0.0, lo_open=True),
+        # With the box filter both methods are the same estimator (accepted, no effect).
+        filter_method=_choice(ctx, v.get("filter_method", "importance"), "film.filter_method", ("importance", "splat")),
     )
 
 
@@ -228,6 +245,11 @@ def _object_mesh(ctx: _Ctx, kind: str, v: Mapping, key: str) -> tuple[sh.MeshArr
             hi=MAX_SPHERE_SUBDIVISIONS,
         )
         return sh.sphere(center, radius, subdivisions), ""
+    if kind == "disk":
+        segments = _int(
+            ctx, v.get("segments", 256), _join(key, "segments"), lo=MIN_DISK_SEGMENTS, hi=MAX_DISK_SEGMENTS
+        )
+        return sh.disk(segments), ""
     path = _path(ctx, v["file"], _join(key, "file"))
     if path not in ctx.meshes:
         try:
@@ -313,6 +335,14 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
     for attribute, why in (("vertex normals", report.dropped_normals), ("UVs", report.dropped_uvs)):
         if why:
             warnings.warn(f"{prefix}: ignoring the {attribute} of {label}: {why}", stacklevel=4)
+    if kind == "mesh":
+        normals = _choice(ctx, v.get("normals", "file"), _join(key, "normals"), MESH_NORMALS)
+        if normals == "flat":
+            mesh = dataclasses.replace(mesh, normals=None)
+        elif normals == "smooth" and mesh.normals is None:
+            mesh = dataclasses.replace(mesh, normals=sh.smooth_vertex_normals(mesh.vertices, mesh.faces))
+    if _bool(ctx, v.get("flip_tex_coords", False), _join(key, "flip_tex_coords")) and mesh.uvs is not None:
+        mesh = dataclasses.replace(mesh, uvs=np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1))
     mesh = sh.transform_mesh(mesh, world_from_object)
     if flip:
         mesh = sh.flip_mesh(mesh)
@@ -361,7 +391,7 @@ def _emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
             _join(key, "type"), f"missing required key 'type' (one of {', '.join(EMITTER_KEYS)})"
         )
     kind = _choice(ctx, v["type"], _join(key, "type"), tuple(EMITTER_KEYS))
-    optional = ("falloff", "scale", "convention", "transform", "flip_sides", "ies", "ies_rotation", "ies_flux")
+    optional = ("falloff", "scale", "convention", "transform", "flip_sides", "ies", "ies_rotation", "ies_flux", "rgbe_decode")
     optional += ("up", "intensity", "fov_y", "encoding", "gamma") if kind == "projector" else ()
     if kind == "point":
         optional += ("direction",)
@@ -423,7 +453,10 @@ def _emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
         if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0 or np.any(world_from_map[:3, 3] != 0):
             raise ctx.error(k("transform"), "expected rotations only (an environment is infinitely far: no scale, mirror or translation)")
         params = {
-            "image": _read_environment_image(ctx, path, k("file")),
+            "image": _read_environment_image(
+                ctx, path, k("file"),
+                _choice(ctx, v.get("rgbe_decode", "radiance"), k("rgbe_decode"), ("radiance", "mitsuba")),
+            ),
             "file": str(path),
             "scale": _rgb(ctx, v.get("scale", 1.0), k("scale")),
             "convention": _choice(ctx, v.get("convention", "mitsuba"), k("convention"), CONVENTIONS),
@@ -482,13 +515,20 @@ def _read_slide(ctx: _Ctx, path, key: str, encoding: str, gamma: float) -> np.nd
         raise ctx.error(key, f"cannot read the slide: {err}") from err
 
 
-def _read_environment_image(ctx: _Ctx, path, key: str) -> np.ndarray:
+def _read_environment_image(ctx: _Ctx, path, key: str, rgbe_decode: str = "radiance") -> np.ndarray:
+    """The map's pixels; a .hdr's mantissas are decoded at their bin centre as
+    Radiance does (`rgbe_decode: radiance`) or without the + 1/2 as Mitsuba 3,
+    pbrt-v4 and stb_image do (`mitsuba`, 0.2-0.4 % darker)."""
     from jaxrt.image_io import read_image
+    from jaxrt.image_io.rgbe import read_hdr
 
     if path.suffix.lower() not in (".hdr", ".exr"):
         raise ctx.error(key, f"expected an equirectangular .hdr or .exr file, got {path.name}")
     try:
-        image = np.asarray(read_image(path), np.float32)
+        if path.suffix.lower() == ".hdr":
+            image = np.asarray(read_hdr(path, bin_centre=rgbe_decode == "radiance"), np.float32)
+        else:
+            image = np.asarray(read_image(path), np.float32)
     except JaxrtInputError as err:  # the readers name the file
         raise ctx.error(key, str(err)) from err
     if image.shape[1] != 2 * image.shape[0]:
@@ -556,6 +596,8 @@ def load_description(
         base = Path(base_dir) if base_dir is not None else Path.cwd()
     else:
         path = Path(path_or_dict)
+        if path.suffix.lower() == ".xml":
+            return _load_mitsuba(path, base_dir, overrides)
         file, abs_file = str(path), str(path.resolve())
         try:
             text = path.read_text(encoding="utf-8")
@@ -568,6 +610,33 @@ def load_description(
         raw = _parse_yaml(text, file)
         base = Path(base_dir) if base_dir is not None else path.resolve().parent
     ctx = _Ctx(file, base.resolve())
+    return _load_mapping(ctx, raw, abs_file, overrides)
+
+
+def _load_mitsuba(path: Path, base_dir, overrides) -> SceneDescription:
+    """A Mitsuba 3 XML scene: converted to a mapping, then validated like YAML.
+
+    Override keys ``$name`` set the file's parameters; the others apply to the
+    converted mapping.  Errors found after conversion are re-keyed to the XML line
+    of the element they came from.
+    """
+    from jaxrt.scene.mitsuba_import import locate, mitsuba_to_mapping
+
+    params = {k[1:]: v for k, v in (overrides or {}).items() if str(k).startswith("$")}
+    rest = {k: v for k, v in (overrides or {}).items() if not str(k).startswith("$")}
+    raw, lines = mitsuba_to_mapping(path, params)
+    base = Path(base_dir) if base_dir is not None else path.resolve().parent
+    ctx = _Ctx(str(path), base.resolve())
+    try:
+        return _load_mapping(ctx, raw, str(path.resolve()), rest)
+    except SceneError as e:
+        line = locate(lines, e.key)
+        if line is None or e.file != str(path):
+            raise
+        raise SceneError(e.message, file=e.file, key=f"line {line} ({e.key})") from None
+
+
+def _load_mapping(ctx: _Ctx, raw: Any, abs_file: str, overrides) -> SceneDescription:
     if not isinstance(raw, dict):
         raise ctx.error(
             "",

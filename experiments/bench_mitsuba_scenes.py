@@ -1,0 +1,118 @@
+"""Side by side: jaxrt and Mitsuba 3 on every reference scene of scenes/mitsuba/, same run.
+
+Run:
+    pip install mitsuba; apt-get install libllvm19        # the yardstick, not a dependency
+    DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1 \\
+        python experiments/bench_mitsuba_scenes.py [--spp 64] [--only NAME ...]
+
+For each scene both renderers import the same XML and render it at `--spp` with
+`--repeats` seeds; each image is scored by relMSE against the stored Mitsuba
+reference (scenes/mitsuba/references/, high spp), relMSE = mean of (x - ref)^2 /
+(ref^2 + 1e-2).  Reported per scene:
+
+- relMSE ratio at equal spp (jaxrt / Mitsuba; goal <= 1.1: as good per sample);
+- render time of each (warm: Mitsuba's JIT and jaxrt's XLA compile are done by a
+  1-spp render first, and jaxrt's compile time is listed separately);
+- time to equal error: relMSE falls as 1/spp for both, so the time either needs to
+  reach a given relMSE is proportional to time x relMSE, and the ratio of those
+  products is jaxrt's time over Mitsuba's at equal error (goal this round <= 3).
+
+far-offset is rendered by both at (1e4, 1e4, 1e4) and scored against the reference at
+the origin, which shows what fixed ray offsets do far from the origin.
+
+Writes experiments/out/bench_mitsuba_scenes.json and prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCENES = ROOT / "scenes" / "mitsuba"
+EPS = 1e-2
+OFFSET = {"far-offset": {"ox": 1e4, "oy": 1e4, "oz": 1e4}}
+
+
+def rel_mse(x, ref):
+    return float(np.mean((np.asarray(x, np.float64) - ref) ** 2 / (ref**2 + EPS)))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--spp", type=int, default=64)
+    parser.add_argument("--repeats", type=int, default=2, help="seeds per renderer (relMSE and time are averaged)")
+    parser.add_argument("--only", nargs="*")
+    args = parser.parse_args()
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
+    import mitsuba as mi
+
+    mi.set_variant("llvm_ad_rgb")
+    sys.path.insert(0, str(ROOT))
+    import jaxrt
+    from jaxrt.image_io.exr import read_exr, read_exr_channels
+
+    index = json.loads((SCENES / "references" / "index.json").read_text())
+    names = args.only or sorted(k for k in index if not k.startswith("_"))
+    rows = []
+    print(f"jaxrt {jaxrt.__version__} vs Mitsuba {mi.__version__} llvm_ad_rgb, {args.spp} spp, {args.repeats} seeds each\n")
+    print("| scene | relMSE jaxrt | relMSE Mitsuba | ratio at equal spp | jaxrt s | Mitsuba s | jaxrt compile s | time to equal error |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in names:
+        ref = read_exr(SCENES / "references" / f"{name}.exr")[0].astype(np.float64)
+        xml = str(SCENES / f"{name}.xml")
+        params = OFFSET.get(name, {})
+
+        ms = mi.load_file(xml, **{k: str(v) for k, v in params.items()})
+        mi.render(ms, spp=1, seed=999)  # JIT warm-up
+        m_err, m_time = [], []
+        for s in range(args.repeats):
+            t = time.perf_counter()
+            img = np.asarray(mi.render(ms, spp=args.spp, seed=s))
+            m_time.append(time.perf_counter() - t)
+            m_err.append(rel_mse(img, ref))
+
+        js = jaxrt.load_scene(xml, spp=args.spp, overrides={f"${k}": v for k, v in params.items()})
+        warm = jaxrt.render(js, spp=1, seed=999, progress=False)
+        j_err, j_time = [], []
+        for s in range(args.repeats):
+            r = jaxrt.render(js, seed=s, progress=False)
+            j_time.append(r.render_seconds)
+            j_err.append(rel_mse(r.image, ref))
+        row = {
+            "scene": name,
+            "spp": args.spp,
+            "jaxrt_relmse": float(np.mean(j_err)),
+            "mitsuba_relmse": float(np.mean(m_err)),
+            "jaxrt_seconds": float(np.mean(j_time)),
+            "mitsuba_seconds": float(np.mean(m_time)),
+            "jaxrt_compile_seconds": warm.compile_seconds,
+        }
+        row["relmse_ratio"] = row["jaxrt_relmse"] / row["mitsuba_relmse"]
+        row["time_to_equal_error_ratio"] = (row["jaxrt_seconds"] * row["jaxrt_relmse"]) / (
+            row["mitsuba_seconds"] * row["mitsuba_relmse"]
+        )
+        rows.append(row)
+        print(
+            f"| {name} | {row['jaxrt_relmse']:.4g} | {row['mitsuba_relmse']:.4g} | {row['relmse_ratio']:.3f} | "
+            f"{row['jaxrt_seconds']:.2f} | {row['mitsuba_seconds']:.2f} | {row['jaxrt_compile_seconds']:.1f} | "
+            f"{row['time_to_equal_error_ratio']:.1f}x |",
+            flush=True,
+        )
+    if rows:
+        geo = float(np.exp(np.mean([np.log(r["time_to_equal_error_ratio"]) for r in rows])))
+        print(f"\ngeometric mean of time to equal error: {geo:.2f}x Mitsuba")
+    out = ROOT / "experiments" / "out"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_mitsuba_scenes.json").write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
