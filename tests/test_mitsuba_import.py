@@ -353,3 +353,19 @@ def test_mesh_normals_uv_flip_and_emitter_default_bsdf(tmp_path):
     np.testing.assert_allclose(smooth.uvs[:, 1], [1, 1, 0, 0])
     # an emitter without a BSDF is black, as in Mitsuba (not the usual diffuse 0.5)
     assert desc.materials[light.material].params["reflectance"] == pytest.approx([0.0] * 3)
+
+
+def test_rotation_about_a_non_unit_axis_scales_as_in_mitsuba(tmp_path):
+    # Mitsuba's Transform4f.rotate([1, 1, 0], 25) (3.9, printed): it does not
+    # normalise the axis, so the matrix is not orthogonal.
+    mitsuba = np.array([[1.0, 0.09369, 0.42262], [0.09369, 1.0, -0.42262], [-0.42262, 0.42262, 0.90631]])
+    path = write(
+        tmp_path,
+        '<shape type="rectangle"><transform name="to_world"><rotate x="1" y="1" angle="25"/></transform><bsdf type="diffuse"/></shape>'
+        '<shape type="rectangle"><transform name="to_world"><rotate x="1" angle="25"/></transform><bsdf type="diffuse"/></shape>',
+    )
+    desc = load_description(path)
+    corners = np.array([[-1.0, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
+    np.testing.assert_allclose(desc.meshes[0].vertices, corners @ mitsuba.T, atol=1e-5)
+    # a unit axis stays a rotation
+    np.testing.assert_allclose(np.linalg.norm(desc.meshes[1].vertices, axis=1), np.sqrt(2), atol=1e-9)

@@ -187,7 +187,14 @@ class _Reader:
                 axis = self.xyz(child, 0.0)
                 if not any(axis):
                     raise self.error(child.line, f"{child.describe()}: the rotation axis is zero")
-                ops.append(("rotate", {"axis": axis, "angle": angle}, child.line))
+                if abs(math.fsum(a * a for a in axis) - 1.0) < 1e-9:
+                    ops.append(("rotate", {"axis": axis, "angle": angle}, child.line))
+                else:
+                    # Mitsuba does not normalise the axis: Rodrigues' matrix
+                    # cos I + sin [a]x + (1 - cos) a a^T with a non-unit a also
+                    # scales (checked against Transform4f.rotate).  Kept, so the
+                    # geometry is Mitsuba's.
+                    ops.append(("matrix", _rodrigues(axis, angle), child.line))
             elif tag == "matrix":
                 vals = self.numbers(child, self.attr(child, "value"), "value", (9, 16))
                 if len(vals) == 9:
@@ -307,6 +314,19 @@ class _Reader:
             else:
                 raise self.error(child.line, f"<{child.tag}> is not a Mitsuba scene element")
         return objects
+
+
+def _rodrigues(axis: list[float], angle_deg: float) -> list[float]:
+    """Mitsuba 3's rotation matrix (row-major 4 x 4) for an axis taken as given."""
+    x, y, z = axis
+    c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
+    k = 1.0 - c
+    return [
+        c + k * x * x, k * x * y - s * z, k * x * z + s * y, 0.0,
+        k * x * y + s * z, c + k * y * y, k * y * z - s * x, 0.0,
+        k * x * z - s * y, k * y * z + s * x, c + k * z * z, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+    ]
 
 
 def parse_scene_xml(path: str | Path, params: dict[str, Any] | None = None) -> list[PluginObject]:
