@@ -37,7 +37,6 @@ import pytest
 from scipy import stats
 
 import jaxrt
-from jaxrt.scene import load_description
 from jaxrt.image_io.exr import read_exr, read_exr_channels
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,6 +72,7 @@ class Rendered:
     variance: np.ndarray
     spp: int
     relmse: list[float]
+    film: object  # the scene's FilmDesc
 
 
 @pytest.fixture(scope="module", params=NAMES)
@@ -86,11 +86,7 @@ def rendered(request):
     image = np.mean([r.image.astype(np.float64) for r in results], axis=0)
     variance = np.sum([r.variance.astype(np.float64) for r in results], axis=0) / len(SEEDS) ** 2
     relmse = [float(np.mean((r.image - ref) ** 2 / (ref**2 + EPS))) for r in results]
-    return name, info, Rendered(image, variance, spp * len(SEEDS), relmse), ref, ref_var
-
-
-def scene_film(name: str):
-    return load_description(SCENES / f"{name}.xml", overrides=OVERRIDES.get(name)).film
+    return name, info, Rendered(image, variance, spp * len(SEEDS), relmse, scene.description.film), ref, ref_var
 
 
 def splat_gain(film) -> float:
@@ -129,7 +125,7 @@ def test_unbiased_against_mitsuba(rendered):
     # sample among ~25 pixels: a pixel's variance is k times lower than one sample per
     # pixel would give, but sums over blocks of pixels are not (their pixels are
     # correlated), so block and image variances are k times the sum of the pixels'.
-    k = splat_gain(scene_film(name)) if scene_film(name).filter_method == "splat" else 1.0
+    k = splat_gain(result.film) if result.film.filter_method == "splat" else 1.0
     var, ref_var = var * k, ref_var * k
     n = img.size
     z = (img.mean() - ref.mean()) / np.sqrt((var.sum() + ref_var.sum()) / n**2)

@@ -58,7 +58,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.bsdfs._math import as_float, dot, normalize, safe_div, safe_sqrt
-from jaxrt.bsdfs.microfacet import ALPHA_MIN
+from jaxrt.bsdfs.microfacet import ALPHA_MIN, smith_g1_from_root, smith_g_from_roots
 
 __all__ = [
     "NEWTON_STEPS",
@@ -139,9 +139,7 @@ def beckmann_g1(
     """
     w = as_float(w)
     m = jnp.asarray(m, dtype=w.dtype)
-    z = jnp.abs(w[..., 2])
-    g1 = safe_div(2 * z, z + beckmann_smith_root(w, alpha))
-    return jnp.where(dot(w, m) * w[..., 2] > 0, g1, 0)
+    return smith_g1_from_root(w, m, beckmann_smith_root(w, alpha))
 
 
 def beckmann_g(
@@ -161,10 +159,7 @@ def beckmann_g(
     wi = as_float(wi)
     wo = jnp.asarray(wo, dtype=wi.dtype)
     m = jnp.asarray(m, dtype=wi.dtype)
-    zi, zo = jnp.abs(wi[..., 2]), jnp.abs(wo[..., 2])
-    g = safe_div(2 * zi * zo, zo * beckmann_smith_root(wi, alpha) + zi * beckmann_smith_root(wo, alpha))
-    visible = (dot(wi, m) * wi[..., 2] > 0) & (dot(wo, m) * wo[..., 2] > 0)
-    return jnp.where(visible, g, 0)
+    return smith_g_from_roots(wi, wo, m, beckmann_smith_root(wi, alpha), beckmann_smith_root(wo, alpha))
 
 
 def beckmann_g_separable(

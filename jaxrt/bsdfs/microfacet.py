@@ -67,6 +67,25 @@ def _smith_denominator(w: Array, alpha: Array) -> Array:
     return jnp.abs(w[..., 2]) + _smith_root(w, alpha)
 
 
+def smith_g1_from_root(w: Array, m: Array, root: Array) -> Array:
+    """Smith masking ``1 / (1 + Lambda(w))`` for any distribution, given its ``root =
+    |z| (1 + 2 Lambda(w))``: ``G1 = 2 |z| / (|z| + root)``, times the side condition
+    ``(w . m) (w . n) > 0``.  Written without tan(theta), so it stays exact at grazing
+    angles (GGX's and Beckmann's G1 both use it)."""
+    z = jnp.abs(w[..., 2])
+    return jnp.where(dot(w, m) * w[..., 2] > 0, safe_div(2 * z, z + root), 0)
+
+
+def smith_g_from_roots(wi: Array, wo: Array, m: Array, root_i: Array, root_o: Array) -> Array:
+    """Height-correlated Smith ``1 / (1 + Lambda(wi) + Lambda(wo))`` from the two roots
+    (see :func:`smith_g1_from_root`), as ``2 |zi| |zo| / (|zo| root_i + |zi| root_o)``;
+    symmetric, 0 when either direction is grazing, both side conditions applied."""
+    zi, zo = jnp.abs(wi[..., 2]), jnp.abs(wo[..., 2])
+    g = safe_div(2 * zi * zo, zo * root_i + zi * root_o)
+    visible = (dot(wi, m) * wi[..., 2] > 0) & (dot(wo, m) * wo[..., 2] > 0)
+    return jnp.where(visible, g, 0)
+
+
 def ggx_d(m: Float[ArrayLike, "... 3"], alpha: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
     """GGX density of microfacet normals, per steradian of `m`.
 
@@ -110,9 +129,7 @@ def ggx_g1(
     """
     w = as_float(w)
     m = jnp.asarray(m, dtype=w.dtype)
-    a = _alpha(alpha, w)
-    g1 = safe_div(2 * jnp.abs(w[..., 2]), _smith_denominator(w, a))
-    return jnp.where(dot(w, m) * w[..., 2] > 0, g1, 0)
+    return smith_g1_from_root(w, m, _smith_root(w, _alpha(alpha, w)))
 
 
 def ggx_g(
@@ -139,10 +156,7 @@ def ggx_g(
     wo = jnp.asarray(wo, dtype=wi.dtype)
     m = jnp.asarray(m, dtype=wi.dtype)
     a = _alpha(alpha, wi)
-    zi, zo = jnp.abs(wi[..., 2]), jnp.abs(wo[..., 2])
-    g = safe_div(2 * zi * zo, zo * _smith_root(wi, a) + zi * _smith_root(wo, a))
-    visible = (dot(wi, m) * wi[..., 2] > 0) & (dot(wo, m) * wo[..., 2] > 0)
-    return jnp.where(visible, g, 0)
+    return smith_g_from_roots(wi, wo, m, _smith_root(wi, a), _smith_root(wo, a))
 
 
 def ggx_g_separable(

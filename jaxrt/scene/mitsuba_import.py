@@ -150,25 +150,16 @@ class _Converter:
     def ops(raw: list) -> list[dict]:
         return [{name: arg} for name, arg, _ in raw]
 
-    @staticmethod
-    def matrix(raw: list):
-        import numpy as np
+    def matrix(self, raw: list, line: int):
+        """The 4 x 4 world-from-object matrix of converted operations, composed by the
+        loader's own transform code (errors keyed to the XML line)."""
+        from jaxrt.scene.fields import _Ctx
+        from jaxrt.scene.transform_ops import _transform
 
-        from jaxrt import transform as tf
-
-        mats = []
-        for name, arg, _ in raw:
-            if name == "translate":
-                mats.append(tf.translate(arg))
-            elif name == "scale":
-                mats.append(tf.scale(arg))
-            elif name == "rotate":
-                mats.append(tf.rotate(arg["axis"], arg["angle"]))
-            elif name == "matrix":
-                mats.append(np.asarray(arg, dtype=np.float64).reshape(4, 4))
-            else:
-                mats.append(tf.look_at(arg["origin"], arg["target"], arg["up"]))
-        return tf.compose(mats) if mats else np.eye(4)
+        try:
+            return _transform(_Ctx(self.file, Path(".")), self.ops(raw), "to_world")
+        except SceneError as e:
+            raise self.error(line, f"<transform name=\"to_world\">: {e.message}") from None
 
     # ---- BSDFs -----------------------------------------------------------------------
 
@@ -345,7 +336,7 @@ class _Converter:
     def check_uniform_scale(self, obj: PluginObject, raw: list) -> None:
         import numpy as np
 
-        m = self.matrix(raw)[:3, :3]
+        m = self.matrix(raw, obj.props["to_world"].line)[:3, :3]
         s = np.linalg.svd(m, compute_uv=False)
         if s.max() - s.min() > 1e-5 * s.max():
             raise self.error(obj.props["to_world"].line, f"{obj.describe()}: a sphere's to_world may only scale uniformly")
@@ -359,7 +350,7 @@ class _Converter:
         key = f"emitters[{index}]"
         self.lines[key] = obj.line
         raw = self.take(obj, "to_world", ("transform",), None, used)
-        m = self.matrix(raw) if raw is not None else np.eye(4)
+        m = self.matrix(raw, obj.props["to_world"].line) if raw is not None else np.eye(4)
 
         def frame_point():
             return [float(x) for x in m[:3, 3]]
