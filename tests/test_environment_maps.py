@@ -1,16 +1,17 @@
-"""Image-based environments: the 2-D piecewise-constant distribution, the
-equirectangular environment light (conventions, lookup, importance sampling), the
-cube-map skybox, and the tessellated sky.
+"""Image-based environments: the equirectangular environment light (conventions,
+lookup, importance sampling), the cube-map skybox, and the tessellated sky.  (The
+bilinear 2-D density under the environment's NEE has its own tests in
+test_bilinear2d.py.)
 
 Two kinds of chi-square test are used.  The project's harness (``chi2_test``)
 integrates the pdf with Simpson's rule per histogram cell, which is accurate for
-smooth densities only: at a jump of ratio r between two cells it misassigns about
-r / (3 ires) of a cell, so for a grid with a 1e4-bright cell (or the real sun) the
-expected counts would be wrong, not the sampler.  For those piecewise-constant
-densities the expected count of each histogram cell is computed exactly (pdf at
-the cell centre times its measure; for the sphere, ``pdf * 2 pi^2 sin(theta)`` per
-(u, v) area, the Jacobian of the equirectangular map) and compared with the same
-pooled Pearson statistic (``pooled_chi2``).
+smooth densities only: across a sharp peak (the real sun, a few texels wide) a
+cell straddling the peak's kinks is mis-integrated and the expected counts would be
+wrong, not the sampler.  For maps with a sun the histogram cells are the density's
+own knot patches instead, over which the density per unit (u, v) area, ``pdf * 2
+pi^2 sin(theta)`` (the Jacobian of the equirectangular map), is bilinear, so the
+2 x 2 Gauss-Legendre rule gives each cell's expected count exactly; they are
+compared with the same pooled Pearson statistic (``pooled_chi2``).
 """
 
 from __future__ import annotations
@@ -35,7 +36,6 @@ from jaxrt.lights.envmap import (
     uv_to_direction,
 )
 from jaxrt.lights.tessellated_sky import tessellate_sky
-from jaxrt.sampling.piecewise2d import build_piecewise_2d, pdf_2d, sample_2d
 from jaxrt.testing import chi2_test, pdf_integral
 from jaxrt.testing.chi2 import pooled_chi2, sidak_significance
 
@@ -43,10 +43,8 @@ DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenes", 
 HILLY = os.path.join(DATA, "env", "hilly_terrain_01_1k.hdr")
 HUMUS = os.path.join(DATA, "cubemap")
 # chi-square tests in this module, for the Sidak correction.
-CHI2_TEST_COUNT = 6
+CHI2_TEST_COUNT = 4
 
-sample_2d_jit = jax.jit(sample_2d)
-pdf_2d_jit = jax.jit(pdf_2d)
 sample_env_jit = jax.jit(sample_env)
 env_pdf_jit = jax.jit(env_pdf)
 env_radiance_jit = jax.jit(env_radiance)
@@ -68,57 +66,6 @@ def _exact_p_value(observed, expected):
 def _unit(v):
     v = np.asarray(v, np.float64)
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
-# ------------------------------------------------------------------ piecewise 2-D
-
-
-def test_piecewise_random_grid_chi2():
-    w = np.random.default_rng(1).random((8, 12)) + 0.1
-    dist = build_piecewise_2d(w)
-    # Histogram cells aligned with the grid, fine Simpson sub-grid; 300k samples keep
-    # the residual edge-integration error well below the counting noise.
-    result = chi2_test(
-        lambda u: sample_2d_jit(dist, u)[0],
-        lambda p: pdf_2d_jit(dist, p),
-        "square",
-        sample_count=300_000,
-        res=(24, 16),
-        ires=32,
-    )
-    assert result.passed(test_count=CHI2_TEST_COUNT), result.summary()
-
-
-def test_piecewise_bright_cell_and_zero_cells():
-    w = np.ones((16, 16))
-    w[5, 11] = 1e4
-    w[2, :] = 0.0  # a zero row
-    w[:, 3] = 0.0  # a zero column
-    dist = build_piecewise_2d(w)
-    n = 400_000
-    p, pdf = sample_2d_jit(dist, _uniforms(n, 2))
-    p, pdf = np.asarray(p), np.asarray(pdf)
-    assert np.all((p >= 0) & (p < 1))
-    col = np.floor(p[:, 0] * 16).astype(int)
-    row = np.floor(p[:, 1] * 16).astype(int)
-    assert not np.any(w[row, col] == 0), "a zero-weight cell was sampled"
-    np.testing.assert_allclose(pdf, np.asarray(pdf_2d_jit(dist, jnp.asarray(p))), rtol=0, atol=0)
-    observed = np.bincount(row * 16 + col, minlength=256).reshape(16, 16)
-    expected = n * w / w.sum()  # exact cell masses
-    p_value = _exact_p_value(observed, expected)
-    assert p_value > sidak_significance(0.01, CHI2_TEST_COUNT), p_value
-    # The bright cell holds 1e4 / (1e4 + 224) of the mass.
-    assert abs(observed[5, 11] / n - expected[5, 11] / n) < 0.005
-
-
-def test_piecewise_integrates_to_one_and_zero_fallback():
-    dist = build_piecewise_2d(np.random.default_rng(3).random((6, 10)))
-    assert abs(pdf_integral(lambda p: pdf_2d_jit(dist, p), "square", res=(60, 30), ires=8) - 1) < 1e-3
-    assert abs(float(jnp.mean(dist.pdf)) - 1) < 1e-6
-    uniform = build_piecewise_2d(np.zeros((4, 5)))
-    np.testing.assert_allclose(np.asarray(uniform.pdf), 1.0)
-    p, pdf = sample_2d_jit(uniform, _uniforms(1000, 4))
-    np.testing.assert_allclose(np.asarray(pdf), 1.0)
 
 
 # ------------------------------------------------------------------ conventions
@@ -198,18 +145,26 @@ def _downsample(img, f):
 
 
 def _exact_env_chi2(env, n, seed):
-    """Exact chi-square of sample_env over the map's own pixels (see module doc)."""
-    h, w = env.dist.shape
+    """Exact chi-square of sample_env over the NEE density's knot patches (see module
+    doc): cells in ``(u' = u - 1/(2W) mod 1, v)``, W columns by the R - 1 strips."""
+    w = env.image.shape[1]
+    row_y = np.asarray(env.dist.row_y, np.float64)
     d, _, pdf = sample_env_jit(env, _uniforms(n, seed))
-    uv = np.asarray(to_uv[env.convention](d @ env.to_world))
-    col = np.clip(np.floor(uv[:, 0] * w).astype(int), 0, w - 1)
-    row = np.clip(np.floor(uv[:, 1] * h).astype(int), 0, h - 1)
-    observed = np.bincount(row * w + col, minlength=h * w).reshape(h, w)
-    uu, vv = np.meshgrid((np.arange(w) + 0.5) / w, (np.arange(h) + 0.5) / h)
-    centres = np.stack([uu.ravel(), vv.ravel()], -1).astype(np.float32)
-    dirs = to_dir[env.convention](jnp.asarray(centres)) @ env.to_world.T
-    pdf_c = np.asarray(env_pdf_jit(env, dirs), np.float64).reshape(h, w)
-    mass = pdf_c * 2 * math.pi**2 * np.sin(math.pi * vv) / (h * w)
+    uv = np.asarray(to_uv[env.convention](np.asarray(d) @ np.asarray(env.to_world)), np.float64)
+    uk = np.mod(uv[:, 0] - 0.5 / w, 1.0)
+    col = np.clip(np.floor(uk * w).astype(int), 0, w - 1)
+    row = np.clip(np.searchsorted(row_y, uv[:, 1], side="right") - 1, 0, row_y.size - 2)
+    strips = row_y.size - 1
+    observed = np.bincount(row * w + col, minlength=strips * w).reshape(strips, w)
+    mass = np.zeros((strips, w))
+    c0, y0 = np.meshgrid(np.arange(w) / w, row_y[:-1])
+    _, hy = np.meshgrid(np.arange(w), np.diff(row_y))
+    for gx in (0.5 - 0.5 / math.sqrt(3), 0.5 + 0.5 / math.sqrt(3)):
+        for gy in (0.5 - 0.5 / math.sqrt(3), 0.5 + 0.5 / math.sqrt(3)):
+            u_pt, v_pt = c0 + gx / w + 0.5 / w, y0 + gy * hy
+            dirs = to_dir[env.convention](jnp.asarray(np.stack([u_pt.ravel() % 1, v_pt.ravel()], -1), jnp.float32))
+            p = np.asarray(env_pdf_jit(env, dirs @ env.to_world.T), np.float64).reshape(mass.shape)
+            mass += p * 2 * math.pi**2 * np.sin(math.pi * v_pt) * hy / w / 4
     return _exact_p_value(observed, n * mass), float(mass.sum()), np.asarray(d), np.asarray(pdf)
 
 
@@ -246,22 +201,20 @@ def test_env_floor_covers_pixels_with_radiance():
     img[3, 5] = [1e4, 1e4, 1e4]
     img[0, 0] = [1e-8, 0, 0]  # tiny radiance in the pole row
     img[6, 9] = [0.5, -0.5, 0.0]  # luminance < 0 but some radiance
-    for convention in ("mitsuba", "lecture"):
+    for convention, knots in (("mitsuba", 4), ("lecture", 6)):
         env = environment_map(img, convention=convention)
-        pdf = np.asarray(env.dist.pdf)
-        assert pdf[0, 0] > 0 and pdf[6, 9] > 0 and pdf[3, 5] > 0
-        # The bilinear lookup blends a texel into the neighbouring cells (columns and
-        # rows on both sides, in both layouts), so the floor covers them too: 3 x 3
-        # cells per radiant texel, 3 x 2 for the one in the top row.
-        assert np.count_nonzero(pdf) == 3 * 2 + 3 * 3 + 3 * 3, convention
-        # Every cell in which the looked-up radiance is not zero has a density.
+        values = np.asarray(env.dist.values)
+        # One knot per radiant texel, the wrapped column 0 twice, and with the centred
+        # layout the pole knot repeating row 0 (twice: columns 0 and W).
+        assert np.count_nonzero(values) == knots, convention
+        # Every direction in which the looked-up radiance is not zero has a density.
         g = (np.arange(5) + 0.5) / 5
         cu, cv = np.meshgrid(np.arange(16), np.arange(8))
         u, v = np.broadcast_arrays((cu[..., None, None] + g) / 16, (cv[..., None, None] + g[:, None]) / 8)
-        uv = np.stack([u, v], -1)
-        d = to_dir[convention](jnp.asarray(uv.reshape(-1, 2), jnp.float32))
-        lit = np.abs(np.asarray(env_radiance_jit(env, d))).sum(-1).reshape(8, 16, 25).max(-1) > 0
-        assert np.all(pdf[lit] > 0), convention
+        d = to_dir[convention](jnp.asarray(np.stack([u, v], -1).reshape(-1, 2), jnp.float32))
+        lit = np.abs(np.asarray(env_radiance_jit(env, d))).sum(-1) > 0
+        assert lit.sum() > 100, convention
+        assert np.all(np.asarray(env_pdf_jit(env, d))[lit] > 0), convention
 
 
 def test_env_rotation_looks_up_rotated_direction():
@@ -309,13 +262,13 @@ def test_env_bilinear_lookup():
 def test_env_constant_map_is_uniform():
     env = environment_map(np.full((512, 1024, 3), 0.7, np.float32))
     target = 1 / (4 * math.pi)
-    # At pixel centres: exactly the uniform density (up to the midpoint rule on
-    # sum(sin theta), ~(pi / H)^2 / 24).
+    # At pixel centres: the uniform density up to the linear interpolation of
+    # sin(theta) between knot rows and the trapezoid rule on its integral, both
+    # ~(pi / H)^2 / 8 relative.
     uu, vv = np.meshgrid((np.arange(0, 1024, 7) + 0.5) / 1024, (np.arange(512) + 0.5) / 512)
     centres = to_dir["mitsuba"](jnp.asarray(np.stack([uu.ravel(), vv.ravel()], -1), jnp.float32))
     np.testing.assert_allclose(np.asarray(env_pdf_jit(env, centres)), target, rtol=1e-3)
-    # Anywhere with sin(theta) > 0.5: inside a row the density goes as
-    # sin(theta_centre) / sin(theta), within (pi / 2H) cot(theta) of uniform.
+    # Anywhere with sin(theta) > 0.5, the same.
     d = _unit(np.random.default_rng(13).normal(size=(50_000, 3)))
     d = d[np.abs(d[:, 1]) < math.sqrt(0.75)].astype(np.float32)
     np.testing.assert_allclose(np.asarray(env_pdf_jit(env, d)), target, rtol=1e-2)

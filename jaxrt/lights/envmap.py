@@ -28,10 +28,15 @@ the length of `d`.
 A map has its own frame: ``to_world`` (3x3 rotation, world <- map) places it in the
 scene, so a world direction is rotated by ``to_world^T`` before the lookup.
 
-Importance sampling (next event estimation) draws (u, v) from a piecewise-constant
-distribution over the pixels (:mod:`jaxrt.sampling.piecewise2d`) with weights
-``luminance * sin(theta at the pixel row's centre)``: the sine is the solid angle of
-a pixel per unit (u, v) area, so the weight is proportional to the pixel's power.
+Importance sampling (next event estimation) draws (u, v) from a density
+proportional to the bilinear interpolation of ``luminance * sin(theta)`` at the
+texels (:mod:`jaxrt.sampling.bilinear2d`), the knots sitting exactly where the
+radiance lookup puts the texels: the sine is the solid angle per unit (u, v) area,
+so the density follows the power the lookup blends between texels.  This is how
+Mitsuba 3's ``envmap`` samples (its ``Hierarchical2D`` warp over the same knots); a
+piecewise-constant density over the pixels spreads a small sun's samples evenly over
+a cell where the looked-up radiance is a tent, and was measured 1.22x Mitsuba's
+relMSE on ``scenes/mitsuba/envmap-sun.xml``.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.lights.selection import REC709_LUMINANCE
-from jaxrt.sampling.piecewise2d import Piecewise2D, build_piecewise_2d, pdf_2d, sample_2d
+from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
 
 __all__ = [
     "CONVENTIONS",
@@ -59,17 +64,18 @@ __all__ = [
     "sample_env",
     "env_pdf",
     "PDF_FLOOR",
-    "sampling_weights",
+    "sampling_knots",
 ]
 
 CONVENTIONS = ("mitsuba", "lecture")
 
-# Relative floor on the sampling weight of every pixel with some radiance (any
-# channel > 0): its weight is at least PDF_FLOOR times the mean weight.  Without it a
-# pixel whose luminance is 0 or negative (colour channels of mixed sign) but which
-# still has radiance would have density 0, and NEE alone would miss it (biased).
-# Row-centre sines never vanish (the first row's centre is at theta = pi / (2H)), so
-# the pole rows are covered as well.  1e-4 costs at most 0.01 % of the samples.
+# Relative floor on the sampling value of every knot whose texel has some radiance
+# (any channel > 0): at least PDF_FLOOR times the mean knot value times sin(theta).  Without it a
+# texel whose luminance is 0 or negative (colour channels of mixed sign) but which
+# still has radiance, or one on a pole row (sin(theta) = 0 there), could leave a patch
+# with radiance but density 0, and NEE alone would miss it (biased).  The looked-up
+# radiance in a patch blends only its four corner texels, so a positive corner is
+# enough.  1e-4 costs at most 0.01 % of the samples.
 PDF_FLOOR = 1e-4
 
 _ONE_MINUS_EPS = float(np.nextafter(np.float32(1), np.float32(0)))
@@ -114,49 +120,53 @@ class EnvironmentMap:
     - `image`: (H, W, 3) float32 linear RGB radiance, W / (sr m^2) before `scale`.
     - `to_world`: (3, 3) float32 rotation, world <- map frame.
     - `scale`: (3,) float32 factor on the radiance (a scalar is broadcast).
-    - `dist`: the (H, W) :class:`Piecewise2D` over (u, v) used by NEE.
+    - `dist`: the :class:`Bilinear2D` over ``(u - 1/(2W), v)`` used by NEE (see
+      :func:`sampling_knots`).
     - `convention`: static, ``"mitsuba"`` or ``"lecture"``.
     """
 
     image: Float[Array, "H W 3"]
     to_world: Float[Array, "3 3"]
     scale: Float[Array, " 3"]
-    dist: Piecewise2D
+    dist: Bilinear2D
     convention: str = dataclasses.field(default="mitsuba", metadata=dict(static=True))
 
 
-def _dilate(x: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
-    """Max over the neighbours whose texels the bilinear lookup blends into a cell:
-    columns i - 1 .. i + 1 (wrapping), rows j + d for d in `rows` (clamped)."""
-    x = np.maximum(np.maximum(x, np.roll(x, 1, axis=1)), np.roll(x, -1, axis=1))
-    h = x.shape[0]
-    return np.max([x[np.clip(np.arange(h) + d, 0, h - 1)] for d in rows], axis=0)
+def sampling_knots(
+    image: ArrayLike, scale: ArrayLike = 1.0, convention: str = "mitsuba"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Host-side knots of the NEE density: ``(values, row_y)``, an (R, W + 1) array of
+    ``luminance * sin(theta)`` (floored, see :data:`PDF_FLOOR`) and its (R,) knot
+    heights in v.
 
-
-def sampling_weights(image: ArrayLike, scale: ArrayLike = 1.0, convention: str = "mitsuba") -> np.ndarray:
-    """(H, W) host-side NEE weights, one per pixel cell, ``luminance *
-    sin(theta_row_centre)``, floored.
-
-    The floor (:data:`PDF_FLOOR`) goes to every cell into which the bilinear lookup
-    (:func:`_bilinear`) blends a texel with radiance: the neighbouring columns and
-    rows (with pixel centres a cell blends its neighbours up to half a texel in; with
-    Mitsuba's rows from pole to pole, cell j spans y = v (H - 1) from j - j/H to
-    j + 1 - (j + 1)/H, which also reaches rows j - 1 and j + 1).  A zero weight where
-    the looked-up radiance is not zero would bias NEE.  (Dilating the weights themselves
-    the same way was measured on envmap-sun.xml: it spreads the sun's samples over
-    9 cells and raised relMSE by 10 %, so only the floor is dilated.)
+    The knots are the texels where :func:`_bilinear` places them.  Columns: texel i
+    sits at ``u = (i + 1/2) / W``, so knot column c is texel ``c mod W`` at
+    ``u' = u - 1/(2W) = c / W`` (the last column repeats the first: the map wraps).
+    Rows: with Mitsuba's layout texel row j sits at ``v = j / (H - 1)`` (the first and
+    last rows are the poles); with the centred layout at ``v = (j + 1/2) / H``, and
+    the lookup clamps beyond the first and last centres, so the pole knots at v = 0
+    and v = 1 repeat the first and last rows.
     """
     img = np.asarray(image, np.float64) * np.broadcast_to(np.asarray(scale, np.float64), (3,))
-    h = img.shape[0]
-    rows = (-1, 0, 1)
-    lum = np.maximum(img @ np.asarray(REC709_LUMINANCE, np.float64), 0.0)
-    sin_theta = np.sin(math.pi * (np.arange(h) + 0.5) / h)
-    w = lum * sin_theta[:, None]
-    has_radiance = _dilate(np.any(img > 0, axis=-1).astype(np.float64), rows) > 0
-    mean = w.mean()
+    h, w = img.shape[:2]
+    if convention == "mitsuba":
+        rows = np.arange(h) if h > 1 else np.zeros(2, int)
+        row_y = np.linspace(0.0, 1.0, rows.size)
+    else:
+        rows = np.concatenate([[0], np.arange(h), [h - 1]])
+        row_y = np.concatenate([[0.0], (np.arange(h) + 0.5) / h, [1.0]])
+    texels = img[rows][:, np.arange(w + 1) % w]  # (R, W + 1, 3)
+    lum = np.maximum(texels @ np.asarray(REC709_LUMINANCE, np.float64), 0.0)
+    sin_theta = np.sin(math.pi * row_y)
+    values = lum * sin_theta[:, None]
+    mean = values.mean()
     if mean > 0:
-        w = np.where(has_radiance, np.maximum(w, PDF_FLOOR * mean), w)
-    return w
+        # The floor goes as the solid angle too (sin(theta)), except on the pole rows,
+        # where it takes the next row's sine rather than 0.
+        floor = PDF_FLOOR * mean * np.maximum(sin_theta, sin_theta[1])[:, None]
+        has_radiance = np.any(texels > 0, axis=-1)
+        values = np.where(has_radiance, np.maximum(values, floor), values)
+    return values, row_y
 
 
 def environment_map(
@@ -188,7 +198,7 @@ def environment_map(
         image=jnp.asarray(img),
         to_world=jnp.asarray(rot, jnp.float32),
         scale=jnp.asarray(scale3),
-        dist=build_piecewise_2d(sampling_weights(img, scale3, convention)),
+        dist=build_bilinear_2d(*sampling_knots(img, scale3, convention)),
         convention=convention,
     )
 
@@ -207,6 +217,15 @@ def load_environment_map(path: str | os.PathLike, **kwargs) -> EnvironmentMap:
 def _to_map(env: EnvironmentMap, d: Array) -> Array:
     # Row vectors: d_map = to_world^T d_world  <=>  d_map_row = d_row @ to_world.
     return jnp.asarray(d, jnp.float32) @ env.to_world
+
+
+def _half_texel(env: EnvironmentMap) -> float:
+    return 0.5 / env.image.shape[1]
+
+
+def _to_knot_frame(env: EnvironmentMap, uv: Array) -> Array:
+    """Map (u, v) -> the NEE density's (u - 1/(2W) mod 1, v)."""
+    return jnp.stack([jnp.mod(uv[..., 0] - _half_texel(env), 1.0), uv[..., 1]], axis=-1)
 
 
 def _bilinear(image: Array, uv: Array, rows_span_poles: bool = False) -> Array:
@@ -257,7 +276,7 @@ def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n
     # sin(theta) from the direction itself: exact near the poles, unlike sin(pi v).
     sin_theta = jnp.sqrt(dm[..., 0] ** 2 + dm[..., 2] ** 2) / norm
     ok = sin_theta > 0
-    pdf_uv = pdf_2d(env.dist, uv)
+    pdf_uv = pdf_bilinear_2d(env.dist, _to_knot_frame(env, uv))
     return jnp.where(ok, pdf_uv / ((2 * math.pi**2) * jnp.where(ok, sin_theta, 1.0)), 0.0)
 
 
@@ -276,8 +295,9 @@ def sample_env(
     equal to :func:`env_pdf` of the returned directions (it is computed by it, so
     the two agree bit for bit even on pixel boundaries).
     """
-    uv, _ = sample_2d(env.dist, u)
+    knot_uv, _ = sample_bilinear_2d(env.dist, u)
+    u_map = jnp.mod(knot_uv[:, 0] + _half_texel(env), 1.0)
     # v = 0 exactly would be the pole itself (density 0); keep it a hair inside.
-    uv = uv.at[:, 1].set(jnp.maximum(uv[:, 1], 1e-7))
+    uv = jnp.stack([jnp.minimum(u_map, _ONE_MINUS_EPS), jnp.maximum(knot_uv[:, 1], 1e-7)], axis=-1)
     d = uv_to_direction(uv, env.convention) @ env.to_world.T
     return d, env_radiance(env, d), env_pdf(env, d)
