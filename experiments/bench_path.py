@@ -145,6 +145,13 @@ def main():
     j_time, j_rel = min(j_times), float(np.mean(j_err))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     bias = float(np.mean(r.image) / np.mean(ref) - 1)
+    accel = type(cs.scene.bvh).__name__
+    # Baseline in the same run: the same schedule through a BVH, the structure scenes
+    # above jaxrt.bvh.triangle_list.MAX_TRIANGLES get (this 36-triangle box gets the
+    # triangle list), best of two.
+    cs_bvh = jaxrt.load_scene(ROOT / "scenes" / "cornell-box.yaml", width=args.size, height=args.size, accel="bvh")
+    bvh_compile = jaxrt.render(cs_bvh, spp=1, seed=0, progress=False).compile_seconds
+    bvh_time = min(jaxrt.render(cs_bvh, spp=args.spp, seed=s + 1, progress=False).render_seconds for s in range(2))
     # Baseline in the same run: the full-batch schedule (every lane shaded at every
     # vertex up to max depth), the one gradients use.
     import jax.numpy as jnp
@@ -178,6 +185,10 @@ def main():
         "jaxrt_msamples_s": samples / j_time / 1e6,
         "jaxrt_mrays_s": rays / j_time / 1e6,
         "jaxrt_relmse": j_rel,
+        "jaxrt_accel": accel,
+        "jaxrt_bvh_render_s": bvh_time,
+        "jaxrt_bvh_compile_s": bvh_compile,
+        "list_over_bvh_speedup": bvh_time / j_time,
         "jaxrt_full_batch_schedule_s": fb_time,
         "slot_refill_speedup": fb_time / j_time,
         "slot_lane_utilisation": utilisation,
@@ -196,7 +207,8 @@ def main():
     print()
     print("| renderer | time (s) | Msamples/s | relMSE | time x relMSE |")
     print("|---|---|---|---|---|")
-    print(f"| jaxrt ({row['jaxrt_devices']} devices) | {j_time:.2f} | {row['jaxrt_msamples_s']:.3f} | {j_rel:.2e} | {j_time * j_rel:.2e} |")
+    print(f"| jaxrt ({row['jaxrt_devices']} devices, {accel}) | {j_time:.2f} | {row['jaxrt_msamples_s']:.3f} | {j_rel:.2e} | {j_time * j_rel:.2e} |")
+    print(f"| jaxrt through a BVH | {bvh_time:.2f} | {samples / bvh_time / 1e6:.3f} | | |")
     print(f"| jaxrt full-batch schedule | {fb_time:.2f} | {samples / fb_time / 1e6:.3f} | | |")
     print(f"| Mitsuba 3 llvm_ad_rgb | {m_time:.2f} | {row['mitsuba_msamples_s']:.3f} | {m_rel:.2e} | {m_time * m_rel:.2e} |")
     print(f"lane utilisation: slot schedule {utilisation:.2f}, full batch {row['full_batch_lane_utilisation']:.2f}")

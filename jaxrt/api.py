@@ -19,19 +19,21 @@ def load_scene(
     height: int | None = None,
     overrides: Mapping[str, Any] | None = None,
     leaf_size: int = DEFAULT_LEAF_SIZE,
+    accel: str = "auto",
 ) -> CompiledScene:
     """Load a YAML scene (or an equivalent mapping) and compile it for rendering.
 
     `spp`, `width`, `height` override the scene's film; `overrides` sets any other key
     path (``{"camera.fov": 30}``).  Raises :class:`jaxrt.errors.SceneError` naming the
-    file and key for invalid input.
+    file and key for invalid input.  `leaf_size` and `accel` choose the ray-query
+    structure (:func:`jaxrt.scene.compile.compile_scene`).
     """
     merged = dict(overrides or {})
     for key, value in (("film.spp", spp), ("film.width", width), ("film.height", height)):
         if value is not None:
             merged[key] = value
     desc = load_description(source, overrides=merged or None)
-    return compile_scene(desc, leaf_size=leaf_size)
+    return compile_scene(desc, leaf_size=leaf_size, accel=accel)
 
 
 def save_image(

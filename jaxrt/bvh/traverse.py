@@ -31,6 +31,7 @@ from jax import lax
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
 from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
+from jaxrt.bvh.triangle_list import TriangleList, list_query
 
 DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8
@@ -332,6 +333,9 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
     t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
     t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
     def run(b, o, d, lo, hi):
+        if isinstance(b, TriangleList):
+            out = list_query(b, o, d, lo, hi, any_hit)
+            return out if any_hit else Hit(*out)
         t, prim, b1, b2, _ = _traverse(
             b, o, d, lo, hi, any_hit=any_hit, slots=slots, steps_per_refill=steps_per_refill
         )

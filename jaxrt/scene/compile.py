@@ -20,6 +20,7 @@ import numpy as np
 
 from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
 from jaxrt.bvh.traverse import BVH, bvh_from_triangles
+from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
 from jaxrt.camera import CameraParams, CameraSpec, camera_from_desc
 from jaxrt.errors import SceneError
 from jaxrt.materials import MaterialTable, TextureAtlas, pack_materials
@@ -121,9 +122,12 @@ class Emitters:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Scene:
-    """Everything a render reads, as device arrays."""
+    """Everything a render reads, as device arrays.  ``bvh`` is the ray-query
+    structure: a :class:`BVH`, or for a scene of at most
+    :data:`jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles a :class:`TriangleList`
+    (see :func:`compile_scene`)."""
 
-    bvh: BVH
+    bvh: BVH | TriangleList
     geometry: Geometry
     materials: MaterialTable
     textures: TextureAtlas | None
@@ -144,8 +148,22 @@ class CompiledScene:
     build_seconds: float
 
 
-def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE) -> CompiledScene:
-    """Turn a validated :class:`SceneDescription` into a :class:`CompiledScene`."""
+ACCELERATORS = ("auto", "bvh", "list")
+
+
+def compile_scene(
+    desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE, accel: str = "auto"
+) -> CompiledScene:
+    """Turn a validated :class:`SceneDescription` into a :class:`CompiledScene`.
+
+    `accel` picks the ray-query structure: ``"bvh"``, ``"list"`` (every ray tested
+    against every triangle, :mod:`jaxrt.bvh.triangle_list`), or ``"auto"``: the list
+    for scenes of at most :data:`~jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles,
+    where it is faster, else the BVH.  Both give the same hits (ties between two
+    triangles at exactly equal t aside).
+    """
+    if accel not in ACCELERATORS:
+        raise ValueError(f"accel must be one of {ACCELERATORS}, got {accel!r}")
     start = time.perf_counter()
     meshes = desc.meshes
     if not meshes or sum(len(m.faces) for m in meshes) == 0:
@@ -182,7 +200,10 @@ def compile_scene(desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE)
 
     emitters, counts = _pack_emitters(desc)
     camera, camera_spec = camera_from_desc(desc.camera, desc.film)
-    bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
+    if accel == "list" or (accel == "auto" and len(tris) <= MAX_TRIANGLES):
+        bvh = triangle_list(tris)
+    else:
+        bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
     integrator, max_depth = _integrator_arrays(desc)
     scene = Scene(
         bvh=bvh,
