@@ -10,7 +10,8 @@ For each scene both renderers import the same XML and render it at `--spp` with
 reference (scenes/mitsuba/references/, high spp), relMSE = mean of (x - ref)^2 /
 (ref^2 + 1e-2).  Reported per scene:
 
-- relMSE ratio at equal spp (jaxrt / Mitsuba; goal <= 1.1: as good per sample);
+- relMSE ratio at equal spp (jaxrt / Mitsuba; goal <= 1.1: as good per sample), of
+  the means over seeds and of the medians (the JSON keeps every seed's relMSE);
 - render time of each (warm: Mitsuba's JIT and jaxrt's XLA compile are done by a
   1-spp render first, and jaxrt's compile time is listed separately);
 - time to equal error: relMSE falls as 1/spp for both, so the time either needs to
@@ -62,8 +63,8 @@ def main() -> int:
     names = args.only or sorted(k for k in index if not k.startswith("_"))
     rows = []
     print(f"jaxrt {jaxrt.__version__} vs Mitsuba {mi.__version__} llvm_ad_rgb, {args.spp} spp, {args.repeats} seeds each\n")
-    print("| scene | relMSE jaxrt | relMSE Mitsuba | ratio at equal spp | jaxrt s | Mitsuba s | jaxrt compile s | time to equal error |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| scene | relMSE jaxrt | relMSE Mitsuba | ratio at equal spp | ratio of medians | jaxrt s | Mitsuba s | jaxrt compile s | time to equal error |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in names:
         ref = read_exr(SCENES / "references" / f"{name}.exr")[0].astype(np.float64)
         xml = str(SCENES / f"{name}.xml")
@@ -93,6 +94,11 @@ def main() -> int:
             "jaxrt_seconds": float(np.mean(j_time)),
             "mitsuba_seconds": float(np.mean(m_time)),
             "jaxrt_compile_seconds": warm.compile_seconds,
+            # Per seed: some scenes' errors are heavy-tailed (a few fireflies decide the
+            # mean), and the medians show whether one seed carries a mean ratio.
+            "jaxrt_relmse_per_seed": [float(e) for e in j_err],
+            "mitsuba_relmse_per_seed": [float(e) for e in m_err],
+            "median_ratio": float(np.median(j_err) / np.median(m_err)),
         }
         row["relmse_ratio"] = row["jaxrt_relmse"] / row["mitsuba_relmse"]
         row["time_to_equal_error_ratio"] = (row["jaxrt_seconds"] * row["jaxrt_relmse"]) / (
@@ -101,6 +107,7 @@ def main() -> int:
         rows.append(row)
         print(
             f"| {name} | {row['jaxrt_relmse']:.4g} | {row['mitsuba_relmse']:.4g} | {row['relmse_ratio']:.3f} | "
+            f"{row['median_ratio']:.3f} | "
             f"{row['jaxrt_seconds']:.2f} | {row['mitsuba_seconds']:.2f} | {row['jaxrt_compile_seconds']:.1f} | "
             f"{row['time_to_equal_error_ratio']:.1f}x |",
             flush=True,
