@@ -113,6 +113,32 @@ def shear_ray(origin: jax.Array, direction: jax.Array) -> ShearedRay:
     return ShearedRay(kz=kz, origin=permute_axes(origin, kz), shear=shear)
 
 
+def edge_functions(vertex_coords, origin, shear):
+    """The test's edge functions and scaled distance ``(u, v, w, T)``, elementwise
+    over any broadcastable shapes.
+
+    `vertex_coords`: 9 arrays, v0, v1, v2 each as (kx, ky, kz) coordinates; `origin`
+    and `shear`: 3 arrays each, the :class:`ShearedRay` components.  The hit's
+    barycentrics are ``(u, v, w) / det`` and its t is ``T / det``, ``det = u + v + w``.
+    """
+    sx, sy, sz = shear
+
+    def vertex(i):
+        px = vertex_coords[3 * i] - origin[0]
+        py = vertex_coords[3 * i + 1] - origin[1]
+        pz = vertex_coords[3 * i + 2] - origin[2]
+        return px - sx * pz, py - sy * pz, sz * pz
+
+    ax, ay, az = vertex(0)
+    bx, by, bz = vertex(1)
+    cx, cy, cz = vertex(2)
+    sax, say, sbx, sby, scx, scy = (_split(x) for x in (ax, ay, bx, by, cx, cy))
+    u = _cross(scx, sby, scy, sbx)
+    v = _cross(sax, scy, say, scx)
+    w = _cross(sbx, say, sby, sax)
+    return u, v, w, u * az + v * bz + w * cz
+
+
 def intersect_triangles(
     tri: jax.Array, ray: ShearedRay, t_min: jax.Array, t_max: jax.Array
 ) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array]:
@@ -128,23 +154,9 @@ def intersect_triangles(
     **Returns:** ``(hit, t, b1, b2)``, each (n,): whether it hits, the ray parameter,
     and the barycentric weights of v1 and v2 (v0's is ``1 - b1 - b2``).
     """
-    sx, sy, sz = ray.shear[:, 0], ray.shear[:, 1], ray.shear[:, 2]
-    o = ray.origin
-
-    def vertex(i):
-        px = tri[:, 3 * i] - o[:, 0]
-        py = tri[:, 3 * i + 1] - o[:, 1]
-        pz = tri[:, 3 * i + 2] - o[:, 2]
-        return px - sx * pz, py - sy * pz, sz * pz
-
-    ax, ay, az = vertex(0)
-    bx, by, bz = vertex(1)
-    cx, cy, cz = vertex(2)
-    sax, say, sbx, sby, scx, scy = (_split(x) for x in (ax, ay, bx, by, cx, cy))
-    u = _cross(scx, sby, scy, sbx)
-    v = _cross(sax, scy, say, scx)
-    w = _cross(sbx, say, sby, sax)
-    big_t = u * az + v * bz + w * cz
+    u, v, w, big_t = edge_functions(
+        [tri[:, c] for c in range(9)], [ray.origin[:, c] for c in range(3)], [ray.shear[:, c] for c in range(3)]
+    )
     u, v, w, big_t = materialize((u, v, w, big_t))
     inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
     det = u + v + w

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxrt.bvh.triangle import _cross, _split, intersect_triangles, permuted_triangles, shear_ray
+from jaxrt.bvh.triangle import edge_functions, intersect_triangles, permuted_triangles, shear_ray
 
 __all__ = ["TriangleList", "triangle_list", "list_query", "MAX_TRIANGLES", "CHUNK_RAYS"]
 
@@ -82,25 +82,11 @@ def _per_ray(blocks: jax.Array, kz: jax.Array) -> jax.Array:
 
 def _distances(tl: TriangleList, ray, t_min, t_max):
     """(N, n) hit distances, inf where the triangle is missed or outside the interval
-    (the arithmetic of :func:`jaxrt.bvh.triangle.intersect_triangles`, broadcast)."""
+    (:func:`jaxrt.bvh.triangle.intersect_triangles`' arithmetic, broadcast)."""
     tri = _per_ray(tl.triangles, ray.kz)
-    sx, sy, sz = (ray.shear[None, :, i] for i in range(3))
-    o = [ray.origin[None, :, i] for i in range(3)]
-
-    def vertex(i):
-        px = tri[..., 3 * i] - o[0]
-        py = tri[..., 3 * i + 1] - o[1]
-        pz = tri[..., 3 * i + 2] - o[2]
-        return px - sx * pz, py - sy * pz, sz * pz
-
-    ax, ay, az = vertex(0)
-    bx, by, bz = vertex(1)
-    cx, cy, cz = vertex(2)
-    sax, say, sbx, sby, scx, scy = (_split(x) for x in (ax, ay, bx, by, cx, cy))
-    u = _cross(scx, sby, scy, sbx)
-    v = _cross(sax, scy, say, scx)
-    w = _cross(sbx, say, sby, sax)
-    big_t = u * az + v * bz + w * cz
+    u, v, w, big_t = edge_functions(
+        [tri[..., c] for c in range(9)], [ray.origin[None, :, c] for c in range(3)], [ray.shear[None, :, c] for c in range(3)]
+    )
     inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
     det = u + v + w
     # Misses become NaN inside the one expression that needs the edge functions, so
