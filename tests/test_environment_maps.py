@@ -268,10 +268,11 @@ def test_env_constant_map_is_uniform():
     uu, vv = np.meshgrid((np.arange(0, 1024, 7) + 0.5) / 1024, (np.arange(512) + 0.5) / 512)
     centres = to_dir["mitsuba"](jnp.asarray(np.stack([uu.ravel(), vv.ravel()], -1), jnp.float32))
     np.testing.assert_allclose(np.asarray(env_pdf_jit(env, centres)), target, rtol=1e-3)
-    # Anywhere with sin(theta) > 0.5, the same.
+    # Anywhere with sin(theta) > 0.5, the same.  (The piecewise-constant density this
+    # replaced went as sin(theta_centre) / sin(theta) inside a row and needed 1e-2.)
     d = _unit(np.random.default_rng(13).normal(size=(50_000, 3)))
     d = d[np.abs(d[:, 1]) < math.sqrt(0.75)].astype(np.float32)
-    np.testing.assert_allclose(np.asarray(env_pdf_jit(env, d)), target, rtol=1e-2)
+    np.testing.assert_allclose(np.asarray(env_pdf_jit(env, d)), target, rtol=1e-3)
     np.testing.assert_allclose(np.asarray(env_radiance_jit(env, d)), 0.7, rtol=1e-5)
 
 

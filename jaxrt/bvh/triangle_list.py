@@ -110,9 +110,7 @@ def _chunk_query(tl: TriangleList, origins, directions, t_min, t_max, any_hit: b
     found = t < jnp.inf
     # Barycentrics of the winner only: the same test on one triangle per ray gives
     # the same t, bit for bit.
-    tri = jnp.where(
-        (ray.kz == 0)[:, None], tl.triangles[0][prim], jnp.where((ray.kz == 1)[:, None], tl.triangles[1][prim], tl.triangles[2][prim])
-    )
+    tri = tl.triangles[ray.kz, prim]
     _, _, b1, b2 = intersect_triangles(tri, ray, t_min, jnp.full_like(t_max, jnp.inf))
     return (
         jnp.where(found, t, jnp.inf),
