@@ -18,6 +18,15 @@ reference (scenes/mitsuba/references/, high spp), relMSE = mean of (x - ref)^2 /
   reach a given relMSE is proportional to time x relMSE, and the ratio of those
   products is jaxrt's time over Mitsuba's at equal error (goal this round <= 3).
 
+With `--variance-spp N` each renderer also estimates its per-sample variance per
+pixel from N more samples, in 16 chunks (jaxrt from its second-moment film, Mitsuba
+from the spread of 4-spp passes), and the table gains the relMSE each is *expected*
+to reach at `--spp`: mean of var / (spp (ref^2 + eps)), with the standard error of the
+chunks.  Scenes whose error comes from rare, bright samples (grazing-plane's glossy
+caustic of the sun) need this: the relMSE of a few low-spp renders is then mostly the
+luck of which seeds caught a firefly, and its mean over 16 seeds still wanders by
+tens of percent.
+
 far-offset is rendered by both at (1e4, 1e4, 1e4) and scored against the reference at
 the origin, which shows what fixed ray offsets do far from the origin.
 
@@ -45,11 +54,54 @@ def rel_mse(x, ref):
     return float(np.mean((np.asarray(x, np.float64) - ref) ** 2 / (ref**2 + EPS)))
 
 
+CHUNKS = 16
+PASS_SPP = 4
+
+
+def expected_relmse(mi, ms, jaxrt, xml, params, ref, spp, total_spp):
+    """Each renderer's expected relMSE at `spp` from its per-pixel per-sample variance,
+    estimated from `total_spp` samples in CHUNKS chunks (fresh seeds), with the
+    standard error of the chunk estimates and of their ratio (delta method)."""
+    per_chunk = max(PASS_SPP * 2, total_spp // CHUNKS // PASS_SPP * PASS_SPP)
+    weight = 1.0 / (ref**2 + EPS)
+    mitsuba, ours = [], []
+    passes = per_chunk // PASS_SPP
+    for c in range(CHUNKS):
+        s1 = s2 = 0.0
+        for s in range(passes):
+            img = np.asarray(mi.render(ms, spp=PASS_SPP, seed=100_000 + 1000 * c + s), np.float64)
+            s1, s2 = s1 + img, s2 + img**2
+        mean = s1 / passes
+        var = np.maximum(s2 / passes - mean**2, 0.0) * passes / (passes - 1) * PASS_SPP
+        mitsuba.append(float(np.mean(var * weight)) / spp)
+    js = jaxrt.load_scene(xml, spp=per_chunk, overrides={f"${k}": v for k, v in params.items()})
+    for c in range(CHUNKS):
+        r = jaxrt.render(js, seed=7000 + c, progress=False)
+        mean = r.image.astype(np.float64)
+        var = np.maximum(r.second_moment.astype(np.float64) - mean**2, 0.0) * per_chunk / (per_chunk - 1)
+        ours.append(float(np.mean(var * weight)) / spp)
+    j, m = float(np.mean(ours)), float(np.mean(mitsuba))
+    j_se, m_se = float(np.std(ours, ddof=1) / np.sqrt(CHUNKS)), float(np.std(mitsuba, ddof=1) / np.sqrt(CHUNKS))
+    ratio = j / m
+    return {
+        "variance_spp": per_chunk * CHUNKS,
+        "jaxrt_expected": j,
+        "jaxrt_expected_se": j_se,
+        "mitsuba_expected": m,
+        "mitsuba_expected_se": m_se,
+        "expected_ratio": ratio,
+        "expected_ratio_se": ratio * float(np.hypot(j_se / j, m_se / m)),
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=2, help="seeds per renderer (relMSE and time are averaged)")
     parser.add_argument("--only", nargs="*")
+    parser.add_argument(
+        "--variance-spp", type=int, default=0, help="also estimate each renderer's per-sample variance from this many samples"
+    )
     args = parser.parse_args()
     os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
     import mitsuba as mi
@@ -101,6 +153,8 @@ def main() -> int:
             "median_ratio": float(np.median(j_err) / np.median(m_err)),
         }
         row["relmse_ratio"] = row["jaxrt_relmse"] / row["mitsuba_relmse"]
+        if args.variance_spp:
+            row.update(expected_relmse(mi, ms, jaxrt, xml, params, ref, args.spp, args.variance_spp))
         row["time_to_equal_error_ratio"] = (row["jaxrt_seconds"] * row["jaxrt_relmse"]) / (
             row["mitsuba_seconds"] * row["mitsuba_relmse"]
         )
@@ -112,6 +166,16 @@ def main() -> int:
             f"{row['time_to_equal_error_ratio']:.1f}x |",
             flush=True,
         )
+    if args.variance_spp:
+        print(f"\nExpected relMSE at {args.spp} spp from per-sample variances ({args.variance_spp} spp each, 16 chunks):\n")
+        print("| scene | jaxrt | Mitsuba | ratio |")
+        print("|---|---|---|---|")
+        for r in rows:
+            print(
+                f"| {r['scene']} | {r['jaxrt_expected']:.4g} +- {r['jaxrt_expected_se']:.2g} | "
+                f"{r['mitsuba_expected']:.4g} +- {r['mitsuba_expected_se']:.2g} | "
+                f"{r['expected_ratio']:.3f} +- {r['expected_ratio_se']:.2f} |"
+            )
     if rows:
         geo = float(np.exp(np.mean([np.log(r["time_to_equal_error_ratio"]) for r in rows])))
         print(f"\ngeometric mean of time to equal error: {geo:.2f}x Mitsuba")
