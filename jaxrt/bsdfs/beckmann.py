@@ -43,8 +43,8 @@ from normal to grazing incidence), draw the other slope from the Gaussian
 ``erfinv(2 u - 1)``, rotate, unstretch and turn the slope into a normal.  The CDF is
 inverted by a bracketed Newton iteration (a bisection step whenever Newton leaves the
 bracket) started from Mitsuba's analytic grazing-angle guess; :data:`NEWTON_STEPS`
-steps reach float32 precision.  Mitsuba runs three unguarded Newton steps, so its
-sampler is approximate; this one is exact to float32 rounding.
+(per dtype) steps reach the dtype's precision.  Mitsuba runs three unguarded Newton steps, so its
+sampler is approximate; this one is exact to rounding.
 :func:`beckmann_visible_to_square` is the inverse (the CDF evaluated forward).
 """
 
@@ -72,7 +72,12 @@ __all__ = [
     "beckmann_visible_to_square",
 ]
 
-NEWTON_STEPS = 8
+# Newton steps per dtype.  From Mitsuba's guess the largest deviation of the sampled
+# normal from a 10-step float64 solution (65,536 samples, alpha 1e-3 .. 2) was 1.7e-5
+# after 4 steps, 5.9e-9 after 5 and 4.7e-14 after 6: 5 steps are below float32's own
+# rounding (3.4e-5 there), 7 below float64's.  Each step costs ~110 ns per sample on
+# the CPU (two erfinv-sized polynomials), a quarter of the sampler at 8 steps.
+NEWTON_STEPS = {"float32": 5, "float64": 7}
 _INV_SQRT_PI = 1 / math.sqrt(math.pi)
 # Beyond a = 30, erf(a) is 1 and exp(-a^2) is 0 in float32 (and float64 to 1e-390).
 _A_MAX = 30.0
@@ -224,7 +229,7 @@ def sample_beckmann_visible(
     u0 = jnp.clip(u[..., 0], 1e-12, 1)
     b = c - (c + 1) * jsp.erf(safe_sqrt(-jnp.log(u0)))
     lo, hi = jnp.full_like(c, -1), c
-    for _ in range(NEWTON_STEPS):
+    for _ in range(NEWTON_STEPS.get(jnp.dtype(wi.dtype).name, max(NEWTON_STEPS.values()))):
         outside = ~((b >= lo) & (b <= hi))
         b = jnp.clip(jnp.where(outside, 0.5 * (lo + hi), b), lo_b, hi_b)
         value, derivative = _cdf_terms(z, r, b)
