@@ -31,6 +31,7 @@ from jax import lax
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
 from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
+from jaxrt.bvh.spheres import WithSpheres, sphere_query
 from jaxrt.bvh.triangle_list import TriangleList, list_query
 
 DEFAULT_SLOTS = 1024
@@ -333,6 +334,19 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
     t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
     t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
     def run(b, o, d, lo, hi):
+        if isinstance(b, WithSpheres):
+            if any_hit:
+                return run(b.triangles, o, d, lo, hi) | sphere_query(b.spheres, o, d, lo, hi, True)
+            hit = run(b.triangles, o, d, lo, hi)
+            # Only spheres strictly nearer than the triangle hit count: ties go to triangles.
+            t, prim = sphere_query(b.spheres, o, d, lo, jnp.minimum(hi, hit.t), False)
+            use = prim >= 0
+            return Hit(
+                t=jnp.where(use, t, hit.t),
+                prim=jnp.where(use, prim, hit.prim),
+                b1=jnp.where(use, 0.0, hit.b1),
+                b2=jnp.where(use, 0.0, hit.b2),
+            )
         if isinstance(b, TriangleList):
             out = list_query(b, o, d, lo, hi, any_hit)
             return out if any_hit else Hit(*out)

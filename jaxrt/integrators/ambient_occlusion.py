@@ -25,7 +25,7 @@ from jaxrt.scene.compile import Scene, SceneSpec
 def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
     """**Returns:** ``(L (n, 3), {"rays": rays traced ()})``."""
     hit = closest_hit(scene.bvh, origins, directions, t_min, primary_t_max(scene.camera, directions))
-    si = interaction(scene, spec, hit, directions)
+    si = interaction(scene, spec, hit, directions, origins)
     # Ambient occlusion treats every surface as two-sided: look from the ray's side.
     n = jnp.where(si.front[:, None], si.ng, -si.ng)
     u = uniforms(key, sample, 1, Purpose.AMBIENT_OCCLUSION, pixels, 2)
@@ -45,6 +45,6 @@ def ao_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, dir
 def normals_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, directions, t_min):
     """Shading normals mapped to colours, ``(n + 1) / 2``; black where nothing is hit."""
     hit = closest_hit(scene.bvh, origins, directions, t_min, primary_t_max(scene.camera, directions))
-    si = interaction(scene, spec, hit, directions)
+    si = interaction(scene, spec, hit, directions, origins)
     radiance = jnp.where(si.valid[:, None], 0.5 * (si.ns + 1.0), 0.0)
     return radiance, {"rays": jnp.asarray(origins.shape[0])}

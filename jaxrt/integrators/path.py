@@ -220,9 +220,11 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
         # are closest-hit queries; for other lights any hit before the light blocks.
         with jax.named_scope("emitter.sphere"):
             hit = trace.closest_hit(scene.bvh, origin, direction, 0.0, t_max)
-            prim = jnp.maximum(hit.prim, 0)
-            v = scene.geometry.vertices[prim]
-            facing = (dot(jnp.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), direction) < 0) | emitters.area_two_sided[prim]
+            # Only the side the light's normals face emits (a triangle's winding, an
+            # analytic sphere's orientation).
+            at = interaction(scene, spec, hit, direction, origin)
+            prim = at.prim
+            facing = at.front | emitters.area_two_sided[prim]
             reached = hit.valid & (emitters.sphere_of_triangle[prim] == index) & facing
             radiance = jnp.where(is_sphere[:, None], emitters.area_radiance[prim], radiance)
             blocked = jnp.where(is_sphere, ~reached, hit.valid)
@@ -309,7 +311,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         scene.bvh, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, s.t_max, -jnp.inf)
     )
     rays = jnp.sum(active.astype(jnp.int32))
-    si = interaction(scene, spec, hit, d)
+    si = interaction(scene, spec, hit, d, s.o)
     found = active & si.valid
     escaped = active & ~si.valid
 
@@ -321,7 +323,9 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     # MIS weight compares its density with NEE's for the same light point.
     le = emitted(scene, spec, si)
     if table is not None and (table.n_area or table.n_sphere):
-        v = scene.geometry.vertices[si.prim]
+        # (An analytic sphere is no area light of its own: its pmf below is 0, and
+        # the triangle gathered for it is any valid one, to keep the product finite.)
+        v = scene.geometry.vertices[jnp.minimum(si.prim, spec.n_triangles - 1)]
         cos_l = jnp.abs(dot(si.ng, d))
         area = triangle_area(v)
         p_nee = light_pmf_of_triangle(table, si.prim) * si.t**2 / jnp.where((cos_l > 0) & (area > 0), cos_l * area, 1.0)

@@ -12,6 +12,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from jaxrt.bvh.spheres import sphere_hit_point, sphere_point_error
 from jaxrt.bvh.traverse import Hit
 from jaxrt.scene.compile import Scene, SceneSpec
 from jaxrt.vecmath import normalize
@@ -39,26 +40,47 @@ class Interaction:
     p_error: jax.Array
 
 
-def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array) -> Interaction:
-    """Evaluate the hit points of rays with `direction` (n, 3)."""
+def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array, origin: jax.Array | None = None) -> Interaction:
+    """Evaluate the hit points of rays with `direction` (n, 3).  Scenes with analytic
+    spheres need the rays' `origin` (n, 3) too: a sphere hit is ``o + t d``
+    projected onto the sphere."""
     valid = hit.prim >= 0
     prim = jnp.maximum(hit.prim, 0)
-    v = scene.geometry.vertices[prim]
+    n_tri = spec.n_triangles
+    tri = jnp.minimum(prim, n_tri - 1) if spec.n_spheres else prim
+    v = scene.geometry.vertices[tri]
     b1, b2 = hit.b1[:, None], hit.b2[:, None]
     b0 = 1.0 - b1 - b2
     p = b0 * v[:, 0] + b1 * v[:, 1] + b2 * v[:, 2]
     p_error = point_error(v, b0 * v[:, 0], b1 * v[:, 1], b2 * v[:, 2], p)
     ng = normalize(jnp.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]))
     if spec.has_shading_normals:
-        n = scene.geometry.normals[prim]
+        n = scene.geometry.normals[tri]
         ns = normalize(b0 * n[:, 0] + b1 * n[:, 1] + b2 * n[:, 2])
     else:
         ns = ng
     if spec.has_uvs:
-        t = scene.geometry.uvs[prim]
+        t = scene.geometry.uvs[tri]
         uv = b0 * t[:, 0] + b1 * t[:, 1] + b2 * t[:, 2]
     else:
         uv = jnp.concatenate([hit.b1[:, None], hit.b2[:, None]], axis=-1)
+    if spec.n_spheres:
+        if origin is None:
+            raise ValueError("interaction() needs the rays' origins in a scene with analytic spheres")
+        geo = scene.geometry
+        on_sphere = (prim >= n_tri)[:, None]
+        k = jnp.clip(prim - n_tri, 0, spec.n_spheres - 1)
+        radius = geo.sphere_radius[k]
+        t_hit = jnp.where(valid & (prim >= n_tri), hit.t, 0.0)
+        p_s, n_s = sphere_hit_point(geo.sphere_center[k], radius, origin, direction, t_hit)
+        n_s = jnp.where(geo.sphere_inward[k][:, None], -n_s, n_s)
+        p = jnp.where(on_sphere, p_s, p)
+        p_error = jnp.where(on_sphere, sphere_point_error(p_s, radius), p_error)
+        ng = jnp.where(on_sphere, n_s, ng)
+        ns = jnp.where(on_sphere, n_s, ns)
+        # Analytic spheres carry no UVs (textures need a mesh's); (0, 0) like a
+        # triangle vertex's.
+        uv = jnp.where(on_sphere, 0.0, uv)
     front = jnp.sum(ng * direction, axis=-1) < 0
     return Interaction(
         valid=valid,

@@ -181,9 +181,24 @@ def _triangle_areas(vertices: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(c, axis=-1)
 
 
-def _scene_radius(vertices: np.ndarray) -> float:
-    flat = vertices.reshape(-1, 3)
-    return 0.5 * float(np.linalg.norm(flat.max(0) - flat.min(0)))
+def _primitive_areas(geometry) -> np.ndarray:
+    """(N + S,) areas of the triangles, then of the analytic spheres (4 pi r^2)."""
+    areas = _triangle_areas(np.asarray(geometry.vertices, np.float64))
+    if getattr(geometry, "sphere_radius", None) is not None:
+        r = np.asarray(geometry.sphere_radius, np.float64)
+        areas = np.concatenate([areas, 4 * math.pi * r * r])
+    return areas
+
+
+def _scene_radius(geometry) -> float:
+    """Half the diagonal of the bounding box of the triangles and analytic spheres."""
+    flat = np.asarray(geometry.vertices, np.float64).reshape(-1, 3)
+    lo, hi = flat.min(0), flat.max(0)
+    if getattr(geometry, "sphere_radius", None) is not None:
+        c = np.asarray(geometry.sphere_center, np.float64)
+        r = np.asarray(geometry.sphere_radius, np.float64)[:, None]
+        lo, hi = np.minimum(lo, (c - r).min(0)), np.maximum(hi, (c + r).max(0))
+    return 0.5 * float(np.linalg.norm(hi - lo))
 
 
 def _environment_mean_luminance(emitters) -> float | None:
@@ -216,11 +231,10 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
     indices within the kind and (k,) float64 power estimates in luminance watts.
     Area entries are only the emissive, non-degenerate triangles.
     """
-    vertices = np.asarray(geometry.vertices, np.float64)
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     if emitters.area_radiance is not None:
         radiance = np.asarray(emitters.area_radiance, np.float64)
-        areas = _triangle_areas(vertices)
+        areas = _primitive_areas(geometry)
         sides = np.where(np.asarray(emitters.area_two_sided, bool), 2.0, 1.0)
         power = np.maximum(luminance(radiance), 0) * areas * math.pi * sides
         owner = np.full(len(areas), -1)
@@ -254,11 +268,11 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
         out["projector"] = (np.arange(len(emitters.projectors)), np.asarray([projector_power(p) for p in emitters.projectors]))
     if emitters.directional_irradiance is not None:
         irradiance = np.asarray(emitters.directional_irradiance, np.float64)
-        r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
+        r = _scene_radius(geometry) if scene_radius is None else float(scene_radius)
         out["directional"] = (np.arange(len(irradiance)), math.pi * r * r * np.maximum(luminance(irradiance), 0))
     mean_radiance = _environment_mean_luminance(emitters)
     if mean_radiance is not None:
-        r = _scene_radius(vertices) if scene_radius is None else float(scene_radius)
+        r = _scene_radius(geometry) if scene_radius is None else float(scene_radius)
         out["environment"] = (np.zeros(1, np.int64), np.array([4 * math.pi**2 * r * r * max(mean_radiance, 0.0)]))
     return out
 

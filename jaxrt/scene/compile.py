@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
+from jaxrt.bvh.spheres import WithSpheres, spheres
 from jaxrt.bvh.traverse import BVH, bvh_from_triangles
 from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
 from jaxrt.camera import CameraParams, CameraSpec, camera_from_desc
@@ -42,6 +43,7 @@ class SceneSpec:
     camera: CameraSpec
     integrator: str
     max_depth: int = 0  # path segments (path integrator; a static loop bound)
+    n_spheres: int = 0  # analytic spheres, primitives n_triangles .. n_triangles + n_spheres - 1
 
     @property
     def width(self) -> int:
@@ -55,14 +57,23 @@ class SceneSpec:
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Geometry:
-    """Per-triangle attributes in input order: ``vertices`` (N, 3, 3), ``normals``
-    (N, 3, 3) unit shading normals per vertex (None without any), ``uvs`` (N, 3, 2)
-    (None without any), ``material`` (N,) int32."""
+    """Per-primitive attributes.  Primitives are the N triangles, in input order,
+    then the S analytic spheres (primitive ``N + s``).
+
+    - ``vertices`` (N, 3, 3), ``normals`` (N, 3, 3) unit shading normals per vertex
+      (None without any), ``uvs`` (N, 3, 2) (None without any): triangles only.
+    - ``material`` (N + S,) int32.
+    - ``sphere_center`` (S, 3), ``sphere_radius`` (S,), ``sphere_inward`` (S,) bool
+      (normals point into the sphere): None without analytic spheres.
+    """
 
     vertices: jax.Array
     normals: jax.Array | None
     uvs: jax.Array | None
     material: jax.Array
+    sphere_center: jax.Array | None = None
+    sphere_radius: jax.Array | None = None
+    sphere_inward: jax.Array | None = None
 
 
 @jax.tree_util.register_dataclass
@@ -70,8 +81,8 @@ class Geometry:
 class Emitters:
     """Emitter parameters by kind; a field is None when the scene has no such kind.
 
-    - ``area_radiance`` (N, 3): per-triangle emitted radiance (0 for non-emitters),
-      ``area_two_sided`` (N,) bool.
+    - ``area_radiance`` (N + S, 3): per-primitive (triangle, then analytic sphere)
+      emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S,) bool.
     - ``point_position``, ``point_intensity`` (P, 3); with IES profiles,
       ``point_ies`` (a profile table or None per light), ``point_ies_frame``
       (P, 3, 3) rows x, y, z of each light's space, and ``point_flux_factor`` (P,)
@@ -86,10 +97,10 @@ class Emitters:
     - ``envmap`` (an equirectangular map), ``skybox`` (a cube map), and
       ``sky_sampler`` (the tessellated-sky NEE sampler, when ``env_sampling`` is
       ``tessellated``); at most one environment emitter per scene.
-    - ``sphere_center`` (S, 3), ``sphere_radius`` (S,): emissive sphere shapes (each
-      a tessellated sphere whose vertices lie on that sphere), sampled for NEE by the
-      cone of directions they subtend; ``sphere_of_triangle`` (N,) int32: the sphere
-      light a triangle belongs to, -1 for none.
+    - ``sphere_center`` (L, 3), ``sphere_radius`` (L,): emissive sphere shapes
+      (analytic, or tessellated with every vertex on that sphere), sampled for NEE by
+      the cone of directions they subtend; ``sphere_of_triangle`` (N + S,) int32: the
+      sphere light a primitive (triangle or analytic sphere) belongs to, -1 for none.
     """
 
     area_radiance: jax.Array | None = None
@@ -125,9 +136,10 @@ class Scene:
     """Everything a render reads, as device arrays.  ``bvh`` is the ray-query
     structure: a :class:`BVH`, or for a scene of at most
     :data:`jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles a :class:`TriangleList`
-    (see :func:`compile_scene`)."""
+    (see :func:`compile_scene`), wrapped with the analytic spheres in a
+    :class:`~jaxrt.bvh.spheres.WithSpheres` when the scene has any."""
 
-    bvh: BVH | TriangleList
+    bvh: BVH | TriangleList | WithSpheres
     geometry: Geometry
     materials: MaterialTable
     textures: TextureAtlas | None
@@ -165,11 +177,18 @@ def compile_scene(
     if accel not in ACCELERATORS:
         raise ValueError(f"accel must be one of {ACCELERATORS}, got {accel!r}")
     start = time.perf_counter()
-    meshes = desc.meshes
-    if not meshes or sum(len(m.faces) for m in meshes) == 0:
-        raise SceneError("the scene has no triangles; add at least one shape", file=desc.file or None, key="shapes")
+    analytic = [m for m in desc.meshes if m.analytic]
+    meshes = [m for m in desc.meshes if not m.analytic]
+    if sum(len(m.faces) for m in meshes) == 0:
+        if not analytic:
+            raise SceneError("the scene has no triangles; add at least one shape", file=desc.file or None, key="shapes")
+        # The triangle structures need one triangle: a degenerate one, which no ray hits.
+        c = np.asarray(analytic[0].sphere[0], float)
+        meshes = [dataclasses.replace(analytic[0], vertices=c[None], faces=np.zeros((1, 3), np.int64),
+                                      normals=None, uvs=None, emitter=None, analytic=False, sphere=None,
+                                      name="_placeholder")]
     names = list(desc.materials)
-    for m in meshes:
+    for m in meshes + analytic:
         if m.material not in desc.materials:
             raise SceneError(
                 f"unknown material {m.material!r}; defined: {', '.join(names)}", file=desc.file or None, key=m.key
@@ -196,14 +215,25 @@ def compile_scene(
         else None
     )
     material = np.concatenate([np.full(len(m.faces), names.index(m.material)) for m in meshes])
+    material = np.concatenate([material, [names.index(m.material) for m in analytic]]).astype(np.int32)
     table, kinds, atlas = pack_materials([desc.materials[n] for n in names])
 
-    emitters, counts = _pack_emitters(desc)
+    emitters, counts = _pack_emitters(desc, meshes + analytic)
     camera, camera_spec = camera_from_desc(desc.camera, desc.film)
     if accel == "list" or (accel == "auto" and len(tris) <= MAX_TRIANGLES):
         bvh = triangle_list(tris)
     else:
         bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
+    sphere_fields = {}
+    if analytic:
+        center = np.asarray([m.sphere[0] for m in analytic], np.float32)
+        radius = np.asarray([m.sphere[1] for m in analytic], np.float32)
+        bvh = WithSpheres(triangles=bvh, spheres=spheres(center, radius, len(tris)))
+        sphere_fields = dict(
+            sphere_center=jnp.asarray(center),
+            sphere_radius=jnp.asarray(radius),
+            sphere_inward=jnp.asarray([m.inward for m in analytic]),
+        )
     integrator, max_depth = _integrator_arrays(desc)
     scene = Scene(
         bvh=bvh,
@@ -212,6 +242,7 @@ def compile_scene(
             normals=None if normals is None else jnp.asarray(normals, jnp.float32),
             uvs=None if uvs is None else jnp.asarray(uvs, jnp.float32),
             material=jnp.asarray(material, jnp.int32),
+            **sphere_fields,
         ),
         materials=table,
         textures=atlas,
@@ -242,6 +273,7 @@ def compile_scene(
         camera=camera_spec,
         integrator=desc.integrator.kind,
         max_depth=max_depth,
+        n_spheres=len(analytic),
     )
     if desc.integrator.kind == "path":
         check_supported(spec)
@@ -289,30 +321,39 @@ def environment_strategy(desc: SceneDescription) -> str | None:
     return mode
 
 
-def _pack_emitters(desc: SceneDescription) -> tuple[Emitters, tuple[tuple[str, int], ...]]:
+def _index_of(mesh, meshes) -> int:
+    """Position of `mesh` in `meshes` by identity (-1 if absent): mesh descriptions
+    hold arrays, so ``==`` between two of them is not a truth value."""
+    return next((i for i, m in enumerate(meshes) if m is mesh), -1)
+
+
+def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tuple[tuple[str, int], ...]]:
+    """Emitter arrays; `shapes` are the meshes in primitive order (triangle meshes,
+    then analytic spheres, one primitive each)."""
     fields = {}
     counts = {}
-    emissive = [m for m in desc.meshes if m.emitter is not None]
+    prims = lambda m: 1 if m.analytic else len(m.faces)  # noqa: E731
+    emissive = [m for m in shapes if m.emitter is not None]
     if emissive:
         radiance = np.concatenate(
             [
-                np.broadcast_to(np.asarray(m.emitter.params["radiance"], float) if m.emitter else 0.0, (len(m.faces), 3))
-                for m in desc.meshes
+                np.broadcast_to(np.asarray(m.emitter.params["radiance"], float) if m.emitter else 0.0, (prims(m), 3))
+                for m in shapes
             ]
         )
         two_sided = np.concatenate(
-            [np.full(len(m.faces), bool(m.emitter and m.emitter.two_sided)) for m in desc.meshes]
+            [np.full(prims(m), bool(m.emitter and m.emitter.two_sided)) for m in shapes]
         )
         fields["area_radiance"] = jnp.asarray(radiance, jnp.float32)
         fields["area_two_sided"] = jnp.asarray(two_sided)
         counts["area"] = len(emissive)
-        spheres = [m for m in emissive if m.sphere is not None]
-        if spheres:
+        sphere_lights = [m for m in emissive if m.sphere is not None]
+        if sphere_lights:
             owner = np.concatenate(
-                [np.full(len(m.faces), spheres.index(m) if m in spheres else -1) for m in desc.meshes]
+                [np.full(prims(m), _index_of(m, sphere_lights)) for m in shapes]
             )
-            fields["sphere_center"] = jnp.asarray([m.sphere[0] for m in spheres], jnp.float32)
-            fields["sphere_radius"] = jnp.asarray([m.sphere[1] for m in spheres], jnp.float32)
+            fields["sphere_center"] = jnp.asarray([m.sphere[0] for m in sphere_lights], jnp.float32)
+            fields["sphere_radius"] = jnp.asarray([m.sphere[1] for m in sphere_lights], jnp.float32)
             fields["sphere_of_triangle"] = jnp.asarray(owner, jnp.int32)
     by_kind = {k: [e for e in desc.emitters if e.kind == k] for k in EMITTER_KINDS}
     if by_kind["point"]:

@@ -124,6 +124,11 @@ class MeshDesc:
     # (center (3,), radius) of a sphere shape whose transform kept it a sphere: every
     # vertex lies on it, so the mesh is inside it (sphere lights sample its cone).
     sphere: tuple[tuple[float, float, float], float] | None = None
+    # An analytic sphere (``sphere`` is its centre and radius): rendered as the true
+    # sphere, not as these triangles, which only record its placement.  ``inward``:
+    # its normals point into the sphere (flip_normals, or a mirroring transform).
+    analytic: bool = False
+    inward: bool = False
 
 
 @dataclasses.dataclass(frozen=True)

@@ -69,7 +69,7 @@ SHAPE_EXTRA_KEYS = {
     "mesh": ("file", "normals"),
     "rectangle": (),
     "cube": (),
-    "sphere": ("center", "radius", "subdivisions"),
+    "sphere": ("center", "radius", "subdivisions", "analytic"),
     "disk": ("segments",),
 }
 EMITTER_KEYS = {
@@ -237,6 +237,13 @@ def _object_mesh(ctx: _Ctx, kind: str, v: Mapping, key: str) -> tuple[sh.MeshArr
     if kind == "sphere":
         center = _vec3(ctx, v.get("center", [0.0, 0.0, 0.0]), _join(key, "center"))
         radius = _number(ctx, v.get("radius", 1.0), _join(key, "radius"), lo=0.0, lo_open=True)
+        if _bool(ctx, v.get("analytic", False), _join(key, "analytic")):
+            if "subdivisions" in v:
+                raise ctx.error(_join(key, "subdivisions"), "an analytic sphere has no subdivisions; drop one of the two keys")
+            # Rendered as the true sphere; the coarse icosphere only carries the
+            # transform, so that its vertices give the world-space centre, radius and
+            # orientation (and show a non-uniform scale).
+            return sh.sphere(center, radius, 1), ""
         subdivisions = _int(
             ctx,
             v.get("subdivisions", 4),
@@ -351,8 +358,23 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
         raise ctx.error(
             mat_key, f"material '{material.name}' uses a texture but {label} has no UVs"
         )
+    bounding = _bounding_sphere(mesh.vertices) if kind == "sphere" else None
+    analytic = kind == "sphere" and _bool(ctx, v.get("analytic", False), _join(key, "analytic"))
+    inward = False
+    if analytic:
+        if bounding is None:
+            raise ctx.error(
+                _join(key, "transform"), "an analytic sphere's transform may only scale uniformly (this one makes an ellipsoid)"
+            )
+        # Which way the (possibly flipped or mirrored) surface faces: that of the
+        # icosphere's first triangle relative to the centre.
+        tri = mesh.vertices[mesh.faces[0]]
+        winding = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        inward = bool(np.dot(winding, tri.mean(axis=0) - np.asarray(bounding[0])) < 0)
     return MeshDesc(
-        sphere=_bounding_sphere(mesh.vertices) if kind == "sphere" else None,
+        sphere=bounding,
+        analytic=analytic,
+        inward=inward,
         name=name,
         vertices=mesh.vertices,
         faces=mesh.faces,

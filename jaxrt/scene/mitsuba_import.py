@@ -23,17 +23,13 @@ from typing import Any
 from jaxrt.errors import SceneError
 from jaxrt.scene.mitsuba_xml import PluginObject, Prop, parse_scene_xml
 
-__all__ = ["mitsuba_to_mapping", "UNLIMITED_DEPTH", "SPHERE_SUBDIVISIONS"]
+__all__ = ["mitsuba_to_mapping", "UNLIMITED_DEPTH"]
 
 # Mitsuba's max_depth = -1 means "unlimited".  jaxrt's path length is a static loop
 # bound; 1024 segments is its largest.  With Mitsuba's Russian roulette (survival at
 # most 0.95 per bounce from rr_depth on) a path reaches it with probability below
 # 0.95^1019 ~ 2e-23: no difference an image can show.
 UNLIMITED_DEPTH = 1024
-# Mitsuba's spheres are analytic; jaxrt tessellates them.  Subdivision 6 (81,920
-# triangles) puts every vertex on the sphere, misses at most 3e-5 of the radius
-# between them, and keeps the interpolated shading normal within ~1e-3 rad of the true one.
-SPHERE_SUBDIVISIONS = 6
 # Mitsuba 3's defaults where a scene is silent.
 DEFAULT_FILM = {"width": 768, "height": 576}
 DEFAULT_SPP = 4
@@ -284,7 +280,8 @@ class _Converter:
             out["type"] = "sphere"
             out["center"] = self.take(obj, "center", ("point",), [0.0, 0.0, 0.0], used)
             out["radius"] = self.take(obj, "radius", ("float",), 1.0, used)
-            out["subdivisions"] = SPHERE_SUBDIVISIONS
+            # Mitsuba's spheres are analytic, and so are jaxrt's analytic spheres.
+            out["analytic"] = True
         else:
             out["type"] = obj.type
         if obj.type != "obj":

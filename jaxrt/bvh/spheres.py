@@ -1,0 +1,146 @@
+"""Analytic spheres as ray-query primitives, beside a scene's triangles.
+
+A tessellated sphere fine enough to stand in for a true one (Mitsuba's spheres are
+analytic) costs 81,920 triangles and a BVH walk of ~30 steps per ray; the quadratic
+costs a few dozen flops.  Scenes have few spheres, so every ray is tested against
+every sphere in one fused pass (no hierarchy), after the triangle query, and the
+nearer hit wins.
+
+Primitive ids: the scene's N triangles are primitives 0 .. N-1 and sphere ``s`` is
+primitive ``N + s`` (``first_prim = N``), so per-primitive arrays (material, area
+emission) simply run on past the triangles.  A sphere hit's barycentrics are 0: the
+hit point is recomputed from the ray (:func:`sphere_hit_point`).
+
+Precision.  The quadratic is solved in the robust form of pbrt-v4 (Pharr et al.,
+4th ed., 6.8.2): the discriminant as ``a (r - l)(r + l)`` with ``l`` the distance of
+the ray's closest approach (Hearn and Baker), which keeps it accurate for rays
+passing far from the centre, and the two roots as ``q / a`` and ``c / q`` without
+cancellation.  A hit point is then projected back onto the sphere, so its error is
+tangential plus the rounding of ``c + r n``; :func:`sphere_point_error` bounds that,
+and the ray-origin offset of :func:`jaxrt.integrators.surface.offset_ray_origin`
+moves a new ray's origin past it, so a ray leaving a sphere never finds the point
+it left (tested at the origin and at 1e4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+__all__ = ["Spheres", "WithSpheres", "spheres", "sphere_query", "sphere_hit_point", "sphere_point_error"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Spheres:
+    """Device arrays of the analytic spheres (a pytree).
+
+    - ``center`` (S, 3) float32, ``radius`` (S,) float32 (> 0), world space.
+    - ``first_prim``: static, the primitive id of sphere 0 (the scene's triangle
+      count).
+    """
+
+    center: Float[Array, "S 3"]
+    radius: Float[Array, " S"]
+    first_prim: int = dataclasses.field(metadata=dict(static=True))
+
+    @property
+    def size(self) -> int:
+        return int(self.radius.shape[0])
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class WithSpheres:
+    """A triangle query structure (a :class:`~jaxrt.bvh.traverse.BVH` or a
+    :class:`~jaxrt.bvh.triangle_list.TriangleList`) plus analytic spheres; the ray
+    queries of :mod:`jaxrt.bvh.traverse` accept it wherever they accept the former."""
+
+    triangles: object
+    spheres: Spheres
+
+
+def spheres(center: np.ndarray, radius: np.ndarray, first_prim: int) -> Spheres:
+    """Upload (S, 3) centres and (S,) radii as :class:`Spheres` with ids from `first_prim`."""
+    center = np.asarray(center, np.float32).reshape(-1, 3)
+    radius = np.asarray(radius, np.float32).reshape(-1)
+    if center.shape[0] != radius.shape[0] or center.shape[0] == 0:
+        raise ValueError(f"need one radius per centre and at least one sphere, got {center.shape[0]} and {radius.shape[0]}")
+    if not (radius > 0).all():
+        raise ValueError("sphere radii must be > 0")
+    return Spheres(center=jnp.asarray(center), radius=jnp.asarray(radius), first_prim=int(first_prim))
+
+
+def _distances(sph: Spheres, origins, directions, t_min, t_max):
+    """(S, n) distance of each ray's first hit with each sphere in ``[t_min, t_max)``,
+    inf where there is none."""
+    c = sph.center[:, None, :]
+    r = sph.radius[:, None]
+    f = origins[None] - c
+    d = directions[None]
+    a = jnp.sum(d * d, axis=-1)
+    b = jnp.sum(f * d, axis=-1)  # half the linear coefficient
+    safe_a = jnp.where(a > 0, a, 1.0)
+    closest = f - (b / safe_a)[..., None] * d
+    l = jnp.sqrt(jnp.sum(closest * closest, axis=-1))
+    disc = a * (r - l) * (r + l)  # b^2 - a c, without its cancellation
+    root = jnp.sqrt(jnp.where(disc >= 0, disc, 0.0))
+    q = -(b + jnp.where(b < 0, -root, root))
+    cc = jnp.sum(f * f, axis=-1) - r * r
+    t0 = q / safe_a
+    t1 = cc / jnp.where(q != 0, q, 1.0)
+    t1 = jnp.where(q != 0, t1, t0)
+    near, far = jnp.minimum(t0, t1), jnp.maximum(t0, t1)
+    inside = lambda t: (t >= t_min[None]) & (t < t_max[None])  # noqa: E731
+    t = jnp.where(inside(near), near, jnp.where(inside(far), far, jnp.inf))
+    return jnp.where((disc >= 0) & (a > 0), t, jnp.inf)
+
+
+def sphere_query(sph: Spheres, origins, directions, t_min, t_max, any_hit: bool):
+    """Closest sphere hit ``(t, prim)`` ((n,) each; inf and -1 on a miss) or, with
+    `any_hit`, whether any sphere is hit, for rays (n, 3) with ``t_min <= t <
+    t_max`` ((n,) each).  Directions need not be unit length; a zero one hits
+    nothing."""
+    dist = _distances(sph, origins, directions, t_min, t_max)
+    if any_hit:
+        return jnp.any(dist < jnp.inf, axis=0)
+    k = jnp.argmin(dist, axis=0).astype(jnp.int32)
+    t = jnp.min(dist, axis=0)
+    found = t < jnp.inf
+    return t, jnp.where(found, sph.first_prim + k, -1)
+
+
+def sphere_hit_point(center, radius, origins, directions, t):
+    """The hit point ``o + t d`` projected onto its sphere, and the outward unit
+    normal there: ``(p (n, 3), n (n, 3))``.  The projection removes the error of the
+    root along the normal (the dangerous direction for a new ray's origin)."""
+    local = (origins - center) + t[:, None] * directions
+    sq = jnp.sum(local * local, axis=-1, keepdims=True)
+    positive = sq > 0
+    n = jnp.where(positive, local / jnp.sqrt(jnp.where(positive, sq, 1.0)), jnp.array([0.0, 0.0, 1.0]))
+    return center + radius[:, None] * n, n
+
+
+def _gamma(k: int) -> float:
+    eps = 2.0**-24
+    return k * eps / (1 - k * eps)
+
+
+# The projected point's radial error comes from the rounding of n and r n (a few ulps
+# of r), and a ray leaving it meets a root solved with an error of a few ulps of r
+# too.  pbrt-v4 bounds only ``gamma(5) |p|``, with the centre at its object-space
+# origin; in world space that vanishes on an axis where p is near 0, and there rays
+# leaving the sphere found it again (tests/test_spheres.py fails without this term).
+# 16 ulps of r, like the triangles' `_TEST_ERROR`, is the margin.
+_RADIUS_ERROR = 16 * 2.0**-24
+
+
+def sphere_point_error(p, radius):
+    """Per-axis bound (n, 3) on how far the float32 point `p` (n, 3) on a sphere of
+    `radius` (n,) may lie from the true sphere: ``gamma(5) |p|`` (pbrt-v4's bound
+    for ``c + r n``) plus 16 ulps of the radius."""
+    return _gamma(5) * jnp.abs(p) + (_RADIUS_ERROR + _gamma(5)) * radius[:, None]
