@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import jax.scipy.special as jsp
 import numpy as np
@@ -229,14 +230,22 @@ def sample_beckmann_visible(
     u0 = jnp.clip(u[..., 0], 1e-12, 1)
     b = c - (c + 1) * jsp.erf(safe_sqrt(-jnp.log(u0)))
     lo, hi = jnp.full_like(c, -1), c
-    for _ in range(NEWTON_STEPS.get(jnp.dtype(wi.dtype).name, max(NEWTON_STEPS.values()))):
+
+    def newton(_, bracket):
+        b, lo, hi = bracket
         outside = ~((b >= lo) & (b <= hi))
         b = jnp.clip(jnp.where(outside, 0.5 * (lo + hi), b), lo_b, hi_b)
         value, derivative = _cdf_terms(z, r, b)
         value = value - target
         lo = jnp.where(value <= 0, b, lo)
         hi = jnp.where(value > 0, b, hi)
-        b = b - safe_div(value, derivative)
+        return b - safe_div(value, derivative), lo, hi
+
+    # A loop, not unrolled steps: XLA's CPU backend fused the unrolled steps into one
+    # huge loop body that ran 5.7x slower than the loop's small one (10.0 against
+    # 1.75 ms for 8192 samples at 5 steps).
+    steps = NEWTON_STEPS.get(jnp.dtype(wi.dtype).name, max(NEWTON_STEPS.values()))
+    b, lo, hi = jax.lax.fori_loop(0, steps, newton, (b, lo, hi))
     b = jnp.clip(jnp.where((b >= lo) & (b <= hi), b, 0.5 * (lo + hi)), lo_b, hi_b)
     slope_x = jsp.erfinv(b)
     slope_y = jsp.erfinv(jnp.clip(2 * u[..., 1] - 1, lo_b, hi_b))
