@@ -12,8 +12,9 @@ reference (scenes/mitsuba/references/, high spp), relMSE = mean of (x - ref)^2 /
 
 - relMSE ratio at equal spp (jaxrt / Mitsuba; goal <= 1.1: as good per sample), of
   the means over seeds and of the medians (the JSON keeps every seed's relMSE);
-- render time of each (warm: Mitsuba's JIT and jaxrt's XLA compile are done by a
-  1-spp render first, and jaxrt's compile time is listed separately);
+- render time of each (warm: Mitsuba's JIT by an untimed render at the same spp,
+  jaxrt's XLA compile by a 1-spp render, and jaxrt's compile time is listed
+  separately);
 - time to equal error: relMSE falls as 1/spp for both, so the time either needs to
   reach a given relMSE is proportional to time x relMSE, and the ratio of those
   products is jaxrt's time over Mitsuba's at equal error (goal this round <= 3).
@@ -123,7 +124,10 @@ def main() -> int:
         params = OFFSET.get(name, {})
 
         ms = mi.load_file(xml, **{k: str(v) for k, v in params.items()})
-        mi.render(ms, spp=1, seed=999)  # JIT warm-up
+        # JIT warm-up at the timed spp: Dr.Jit bakes the sample count into the kernel,
+        # so a 1-spp warm-up left the first timed render compiling (up to 0.9 s on
+        # scenes that then render in 0.07 s).
+        mi.render(ms, spp=args.spp, seed=999)
         m_err, m_time = [], []
         for s in range(args.repeats):
             t = time.perf_counter()
