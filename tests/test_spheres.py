@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import jaxrt
-from jaxrt.bvh.spheres import WithSpheres, sphere_hit_point, sphere_point_error, sphere_query, spheres
+from jaxrt.bvh.spheres import WithSpheres, sphere_hit_point, sphere_query, spheres
 from jaxrt.bvh.traverse import brute_force_closest_hit, closest_hit, occluded
 from jaxrt.bvh.triangle_list import triangle_list
-from jaxrt.integrators.surface import offset_ray_origin
+from jaxrt.integrators.surface import offset_ray_origin, sphere_point_error
 
 RNG = np.random.default_rng(7)
 

@@ -16,10 +16,11 @@ Precision.  The quadratic is solved in the robust form of pbrt-v4 (Pharr et al.,
 the ray's closest approach (Hearn and Baker), which keeps it accurate for rays
 passing far from the centre, and the two roots as ``q / a`` and ``c / q`` without
 cancellation.  A hit point is then projected back onto the sphere, so its error is
-tangential plus the rounding of ``c + r n``; :func:`sphere_point_error` bounds that,
-and the ray-origin offset of :func:`jaxrt.integrators.surface.offset_ray_origin`
-moves a new ray's origin past it, so a ray leaving a sphere never finds the point
-it left (tested at the origin and at 1e4).
+tangential plus the rounding of ``c + r n``.
+:func:`jaxrt.integrators.surface.sphere_point_error` bounds that, beside the
+triangles' bounds, and :func:`jaxrt.integrators.surface.offset_ray_origin` moves a
+new ray's origin past it, so a ray leaving a sphere never finds the point it left
+(tested at the origin and at 1e4).
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-__all__ = ["Spheres", "WithSpheres", "spheres", "sphere_query", "sphere_hit_point", "sphere_point_error"]
+from jaxrt.vecmath import normalize
+
+__all__ = ["Spheres", "WithSpheres", "spheres", "sphere_query", "sphere_hit_point"]
 
 
 @jax.tree_util.register_dataclass
@@ -47,10 +50,6 @@ class Spheres:
     center: Float[Array, "S 3"]
     radius: Float[Array, " S"]
     first_prim: int = dataclasses.field(metadata=dict(static=True))
-
-    @property
-    def size(self) -> int:
-        return int(self.radius.shape[0])
 
 
 @jax.tree_util.register_dataclass
@@ -118,29 +117,6 @@ def sphere_hit_point(center, radius, origins, directions, t):
     """The hit point ``o + t d`` projected onto its sphere, and the outward unit
     normal there: ``(p (n, 3), n (n, 3))``.  The projection removes the error of the
     root along the normal (the dangerous direction for a new ray's origin)."""
-    local = (origins - center) + t[:, None] * directions
-    sq = jnp.sum(local * local, axis=-1, keepdims=True)
-    positive = sq > 0
-    n = jnp.where(positive, local / jnp.sqrt(jnp.where(positive, sq, 1.0)), jnp.array([0.0, 0.0, 1.0]))
+    n = normalize((origins - center) + t[:, None] * directions)
     return center + radius[:, None] * n, n
 
-
-def _gamma(k: int) -> float:
-    eps = 2.0**-24
-    return k * eps / (1 - k * eps)
-
-
-# The projected point's radial error comes from the rounding of n and r n (a few ulps
-# of r), and a ray leaving it meets a root solved with an error of a few ulps of r
-# too.  pbrt-v4 bounds only ``gamma(5) |p|``, with the centre at its object-space
-# origin; in world space that vanishes on an axis where p is near 0, and there rays
-# leaving the sphere found it again (tests/test_spheres.py fails without this term).
-# 16 ulps of r, like the triangles' `_TEST_ERROR`, is the margin.
-_RADIUS_ERROR = 16 * 2.0**-24
-
-
-def sphere_point_error(p, radius):
-    """Per-axis bound (n, 3) on how far the float32 point `p` (n, 3) on a sphere of
-    `radius` (n,) may lie from the true sphere: ``gamma(5) |p|`` (pbrt-v4's bound
-    for ``c + r n``) plus 16 ulps of the radius."""
-    return _gamma(5) * jnp.abs(p) + (_RADIUS_ERROR + _gamma(5)) * radius[:, None]

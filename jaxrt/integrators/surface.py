@@ -12,7 +12,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from jaxrt.bvh.spheres import sphere_hit_point, sphere_point_error
+from jaxrt.bvh.spheres import sphere_hit_point
 from jaxrt.bvh.traverse import Hit
 from jaxrt.scene.compile import Scene, SceneSpec
 from jaxrt.vecmath import normalize
@@ -158,6 +158,21 @@ def triangle_point_error(v: jax.Array, p: jax.Array) -> jax.Array:
     axis."""
     extent = jnp.max(jnp.abs(v - p[:, None, :]), axis=(1, 2))[:, None]
     return gamma(4) * jnp.max(jnp.abs(v), axis=1) + _TEST_ERROR * extent
+
+
+def sphere_point_error(p: jax.Array, radius: jax.Array) -> jax.Array:
+    """Per-axis bound (n, 3) on how far the float32 point `p` (n, 3), projected onto a
+    sphere of `radius` (n,) by :func:`jaxrt.bvh.spheres.sphere_hit_point`, may lie
+    from the true sphere: ``gamma(5) (|p| + r)`` plus ``_TEST_ERROR`` times r.
+
+    pbrt-v4 bounds only ``gamma(5) |p|``, with the centre at its object-space origin.
+    In world space that vanishes on an axis where p is near 0, and there rays leaving
+    the sphere found it again (tests/test_spheres.py fails without the radius terms):
+    the rounding of ``r n`` and the error of the next ray's root are a few ulps of r,
+    wherever the sphere is.  ``_TEST_ERROR`` (16 ulps) is the triangles' margin for
+    the same thing.
+    """
+    return gamma(5) * jnp.abs(p) + (_TEST_ERROR + gamma(5)) * radius[:, None]
 
 
 def offset_ray_origin(p: jax.Array, p_error: jax.Array, ng: jax.Array, w: jax.Array) -> jax.Array:

@@ -229,7 +229,7 @@ def _integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
 # shapes and emitters
 
 
-def _object_mesh(ctx: _Ctx, kind: str, v: Mapping, key: str) -> tuple[sh.MeshArrays, str]:
+def _object_mesh(ctx: _Ctx, kind: str, v: Mapping, key: str, analytic: bool = False) -> tuple[sh.MeshArrays, str]:
     if kind == "rectangle":
         return sh.rectangle(), ""
     if kind == "cube":
@@ -237,7 +237,7 @@ def _object_mesh(ctx: _Ctx, kind: str, v: Mapping, key: str) -> tuple[sh.MeshArr
     if kind == "sphere":
         center = _vec3(ctx, v.get("center", [0.0, 0.0, 0.0]), _join(key, "center"))
         radius = _number(ctx, v.get("radius", 1.0), _join(key, "radius"), lo=0.0, lo_open=True)
-        if _bool(ctx, v.get("analytic", False), _join(key, "analytic")):
+        if analytic:
             if "subdivisions" in v:
                 raise ctx.error(_join(key, "subdivisions"), "an analytic sphere has no subdivisions; drop one of the two keys")
             # Rendered as the true sphere; the coarse icosphere only carries the
@@ -325,7 +325,8 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
             key=e_key,
         )
 
-    mesh, source = _object_mesh(ctx, kind, v, key)
+    analytic = kind == "sphere" and _bool(ctx, v.get("analytic", False), _join(key, "analytic"))
+    mesh, source = _object_mesh(ctx, kind, v, key, analytic)
     where = _join(key, "file") if kind == "mesh" else key
     label = source or f"{kind} {key}"
     try:
@@ -359,7 +360,6 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
             mat_key, f"material '{material.name}' uses a texture but {label} has no UVs"
         )
     bounding = _bounding_sphere(mesh.vertices) if kind == "sphere" else None
-    analytic = kind == "sphere" and _bool(ctx, v.get("analytic", False), _join(key, "analytic"))
     inward = False
     if analytic:
         if bounding is None:
