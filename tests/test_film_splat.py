@@ -137,3 +137,44 @@ def test_loader_checks_filter_method():
     # With the box filter both methods are one estimator: accepted, and one program.
     box = jaxrt.load_scene({"camera": {}, "film": {"width": 4, "height": 4, "filter_method": "splat"}, "shapes": shapes})
     assert box.spec.camera.filter_method == "importance"
+
+
+def test_slot_refill_splats_what_the_full_batch_schedule_splats():
+    """The slot-refill schedule splats its ended paths after the loop, from a buffer
+    of estimates by work item, with shifted slices instead of a scatter per path
+    (jaxrt/integrators/path_refill.py, _splat_items).  Both films, first and second
+    order, equal the per-sample scatter of the full-batch schedule (film_splat
+    .accumulate) up to float32 summation order, at the image border too (a 10 x 8
+    film with a 5 x 5 footprint), with tiny slot counts and an spp that needs
+    several blocks, the last one partial."""
+    from jaxrt.integrators.path_refill import path_film, samples_per_call
+    from jaxrt.progressive import _sample_pass
+
+    scene = {
+        "camera": {"fov": 50, "look_at": {"origin": [0, 1.0, 4], "target": [0, 0.3, 0], "up": [0, 1, 0]}},
+        "film": {"width": 10, "height": 8, "filter": "gaussian", "filter_stddev": 0.5, "filter_method": "splat"},
+        "integrator": {"type": "path", "max_depth": 5, "rr": "mitsuba", "rr_depth": 2},
+        "shapes": [
+            {"type": "rectangle", "material": {"type": "diffuse", "reflectance": 0.6},
+             "transform": [{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 4}]},
+            {"type": "sphere", "radius": 0.5, "center": [0.3, 0.5, 0], "material": {"type": "dielectric", "int_ior": 1.5}},
+            {"type": "rectangle", "material": {"type": "diffuse", "reflectance": 0.8}, "emitter": {"type": "area", "radiance": 4},
+             "transform": [{"scale": 0.5}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0, 2.5, 0]}]},
+        ],
+        "emitters": [{"type": "constant", "radiance": 0.3}],
+    }
+    cs = jaxrt.load_scene(scene)
+    assert cs.spec.camera.splat_reach == 2
+    spp, key = 5, base_key(3)
+    n = cs.spec.width * cs.spec.height
+    first = jnp.zeros((n, 4), jnp.float32)
+    second = jnp.zeros((n, 7), jnp.float32)
+    passes = jax.jit(_sample_pass, static_argnums=1)
+    for sample in range(spp):
+        first, second, _ = passes(cs.scene, cs.spec, key, jnp.int32(sample), first, second)
+    assert float(first[:, 3].min()) > 0  # every pixel, corners included, got weight
+    for slots in (2, 4):
+        assert samples_per_call(cs.spec, jax.local_device_count(), slots) < spp  # several blocks
+        f1, f2, _ = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, key, 0, spp, slots)
+        np.testing.assert_allclose(np.asarray(f1), np.asarray(first), rtol=2e-5, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(f2), np.asarray(second), rtol=2e-5, atol=1e-6)

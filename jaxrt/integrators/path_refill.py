@@ -8,10 +8,10 @@ limit is eight does more than twice the shading it needs.  Here ``slots`` lanes 
 hold one path; every iteration extends all of them by one vertex
 (:func:`~jaxrt.integrators.path.path_vertex`), adds the paths that ended to the film
 (:func:`jaxrt.film_splat.accumulate`: the estimate and its square at the path's
-pixel, or splatted over its neighbours, the film position recomputed from the
-path's (pixel, sample) indices), and gives their
-lanes the next (pixel, sample) pairs of the work list with fresh camera rays.  The
-loop ends when the list is used up and every slot is idle.
+pixel), and gives their lanes the next (pixel, sample) pairs of the work list with
+fresh camera rays.  The loop ends when the list is used up and every slot is idle.
+A splatting film instead stores each ended path's estimate at its work item, and
+splats the whole list once the loop is done (:func:`_splat_items`).
 
 The work list of one call is ``n_samples`` samples of every pixel, item ``w`` being
 pixel ``w mod (W H)`` of sample ``sample0 + w div (W H)``.  Each host device runs its
@@ -37,7 +37,7 @@ from jax import lax
 
 from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
-from jaxrt.film_splat import accumulate, film_channels
+from jaxrt.film_splat import accumulate, film_channels, filter_weight
 from jaxrt.host_devices import host_mesh
 from jaxrt.integrators.path import PathState, Tracer, path_vertex
 from jaxrt.sampling.rng import Streams
@@ -51,11 +51,10 @@ from jaxrt.scene.compile import Scene, SceneSpec
 # (experiments/bench_path.py --sweep-slots); 8192 keeps memory modest.
 PATH_SLOTS = 8192
 PATHS_PER_SLOT = 16
-# A splatting film adds each ended path to (2 n + 1)^2 pixels; scattering that for
-# every lane each iteration cost 4x the render on the CPU.  Instead at most
-# slots / SPLAT_SHARE ended paths (gathered) are splatted per iteration; the rest
-# wait in their lanes (not refilled) for the next one.
-SPLAT_SHARE = 4
+# A splatting film adds each ended path to (2 n + 1)^2 pixels.  Scattering that per
+# iteration (11 channels x 25 pixels per ended path) cost as much as the shading on
+# the CPU, so ended paths only store their estimate at their work item, and the
+# list is splatted after the loop by shifted slices of that buffer.
 
 _LOCAL = Tracer(
     closest_hit=functools.partial(closest_hit, shard=False),
@@ -78,10 +77,65 @@ def samples_per_call(spec: SceneSpec, devices: int, slots: int | None = None) ->
     return max(1, -(-PATHS_PER_SLOT * k * max(devices, 1) // (spec.width * spec.height)))
 
 
-def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots: int):
-    """Run work items ``first .. first + count - 1``; returns the first- and
-    second-order films ((W H, c) each, :func:`jaxrt.film_splat.film_channels`) and
-    the counters."""
+def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, estimates):
+    """The splatting film's sums ((W H, 4), (W H, 7), :func:`jaxrt.film_splat.accumulate`)
+    of work items ``first .. first + count - 1``, whose estimates are
+    ``estimates[: count]`` ((B, 3), B static).
+
+    A sample's pixel ``(x, y)`` reaches the pixels ``(x + dx, y + dy)``, ``|dx|,
+    |dy| <= n``, with weight ``f(x + dx + 1/2 - px) f(y + dy + 1/2 - py)`` (``p`` its
+    film position).  Items are laid out pixel by pixel, row by row, so the sample
+    that reaches target item ``t`` from offset ``(dx, dy)`` is item ``t - (dy W +
+    dx)``, of the same sample, when its column and row are inside the image: each
+    offset is one static shift of the item buffer, elementwise, with no scatter.  The
+    per-target sums are then added to the film at the targets' pixels."""
+    width, height, reach = spec.width, spec.height, spec.camera.splat_reach
+    n_pix = width * height
+    size = estimates.shape[0]
+    far = reach * width + reach  # the largest item shift
+    k = jnp.arange(size, dtype=jnp.int32)
+    item = first + k
+    pixel, sample = item % n_pix, sample0 + item // n_pix
+    film_xy = sample_film_positions(scene.camera, spec.camera, width, key, sample, pixel)
+    col, row = pixel % width, pixel // width
+    stddev = scene.camera.filter_stddev
+    steps = jnp.arange(-reach, reach + 1, dtype=jnp.int32)
+    # Each source's weights towards the columns and rows of its footprint, (B, K).
+    wx = filter_weight((col[:, None] + steps).astype(jnp.float32) + 0.5 - film_xy[:, :1], stddev)
+    wy = filter_weight((row[:, None] + steps).astype(jnp.float32) + 0.5 - film_xy[:, 1:], stddev)
+    live = (k < count)[:, None]
+    wx = jnp.where(live, wx, 0.0)
+    # Sources padded by 2 far on both sides: target j (item first - far + j) reads
+    # source slot j + far - shift.
+    pad = lambda a: jnp.pad(a, ((2 * far, 2 * far),) + ((0, 0),) * (a.ndim - 1))
+    src_l, src_wx, src_wy = pad(estimates), pad(wx), pad(wy)
+    n_t = size + 2 * far
+    target = first - far + jnp.arange(n_t, dtype=jnp.int32)
+    t_pix = jnp.where(target >= 0, target, 0) % n_pix
+    t_col, t_row = t_pix % width, t_pix // width
+    first_sum = jnp.zeros((n_t, 4), jnp.float32)
+    second_sum = jnp.zeros((n_t, 7), jnp.float32)
+    for dy in range(-reach, reach + 1):
+        row_ok = (t_row - dy >= 0) & (t_row - dy < height)
+        for dx in range(-reach, reach + 1):
+            ok = row_ok & (t_col - dx >= 0) & (t_col - dx < width)
+            at = far - (dy * width + dx)
+            lo = slice(at, at + n_t)
+            w = src_wx[lo, dx + reach] * src_wy[lo, dy + reach]
+            w = jnp.where(ok, w, 0.0)[:, None]
+            wl = w * src_l[lo]
+            first_sum = first_sum + jnp.concatenate([wl, w], axis=-1)
+            second_sum = second_sum + jnp.concatenate([wl * wl, w * wl, w * w], axis=-1)
+    at = jnp.where(target >= 0, t_pix, n_pix)  # out of range: dropped
+    first_film = jnp.zeros((n_pix, 4), jnp.float32).at[at].add(first_sum, mode="drop")
+    second_film = jnp.zeros((n_pix, 7), jnp.float32).at[at].add(second_sum, mode="drop")
+    return first_film, second_film
+
+
+def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots: int, max_count: int):
+    """Run work items ``first .. first + count - 1`` (``count <= max_count``, static);
+    returns the first- and second-order films ((W H, c) each,
+    :func:`jaxrt.film_splat.film_channels`) and the counters."""
     n_pix = spec.width * spec.height
     streams = Streams.of(key, spec.max_depth + 1)
     lane = jnp.arange(slots, dtype=jnp.int32)
@@ -94,52 +148,45 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
         return PathState.start(o, d, t_min, pixel, sample, active=live, t_max=primary_t_max(scene.camera, d))
 
     splat = spec.camera.filter_method == "splat"
-    splat_lanes = max(1, slots // SPLAT_SHARE)
 
     def cond(carry):
-        state, _, _, next_position, _, _, _, _, pending = carry
-        return (next_position < count) | jnp.any(state.active) | jnp.any(pending)
+        state, _, _, next_position, _, _, _, _ = carry
+        return (next_position < count) | jnp.any(state.active)
 
     def body(carry):
-        state, film, film_sq, next_position, rays, rr_dead, vertices, iterations, pending = carry
+        state, film, film_sq, next_position, rays, rr_dead, vertices, iterations = carry
         owned = state.active
         vertices = vertices + jnp.sum(owned.astype(jnp.int32))
-        kept = state.radiance
         state, r, d = path_vertex(scene, spec, _LOCAL, streams, state)
         ended = owned & ~state.active
         if splat:
-            # A waiting lane's estimate must survive the vertex it idled through.
-            state = dataclasses.replace(state, radiance=jnp.where(pending[:, None], kept, state.radiance))
-            # Paths that ended (now or before) are splatted splat_lanes at a time.
-            waiting = ended | pending
-            (take,) = jnp.nonzero(waiting, size=splat_lanes, fill_value=slots)
-            taken = take < slots
-            pending = waiting & ~jnp.zeros(slots, bool).at[take].set(True, mode="drop")
-            lanes = jnp.where(taken, take, 0)
-            pixel, sample = state.pixel[lanes], state.sample[lanes]
-            film_xy = sample_film_positions(scene.camera, spec.camera, spec.width, key, sample, pixel)
-            film, film_sq = accumulate(
-                scene.camera, spec.camera, film, film_sq, pixel, film_xy, state.radiance[lanes], taken
-            )
+            # film holds the estimates by work item until the loop is done.
+            item = (state.sample - sample0) * n_pix + state.pixel - first
+            film = film.at[jnp.where(ended, item, max_count)].set(state.radiance, mode="drop")
         else:
             film, film_sq = accumulate(
                 scene.camera, spec.camera, film, film_sq, state.pixel, None, state.radiance, ended
             )
         # Idle lanes take the next items, in lane order.
-        free = ~state.active & ~pending
+        free = ~state.active
         position = next_position + jnp.cumsum(free.astype(jnp.int32)) - 1
         new = fresh(position, free & (position < count))
         state = jax.tree_util.tree_map(
             lambda a, b: jnp.where(free.reshape(free.shape + (1,) * (a.ndim - 1)), b, a), state, new
         )
         next_position = next_position + jnp.sum(free.astype(jnp.int32))
-        return state, film, film_sq, next_position, rays + r, rr_dead + d, vertices, iterations + 1, pending
+        return state, film, film_sq, next_position, rays + r, rr_dead + d, vertices, iterations + 1
 
     c1, c2 = film_channels(spec.camera)
     i0 = jnp.int32(0)
-    zeros1, zeros2 = jnp.zeros((n_pix, c1), jnp.float32), jnp.zeros((n_pix, c2), jnp.float32)
-    carry = (fresh(lane, lane < count), zeros1, zeros2, jnp.int32(slots), i0, i0, i0, i0, jnp.zeros(slots, bool))
-    _, film, film_sq, _, rays, rr_dead, vertices, iterations, _ = lax.while_loop(cond, body, carry)
+    if splat:
+        zeros1, zeros2 = jnp.zeros((max_count, 3), jnp.float32), jnp.zeros((0, c2), jnp.float32)
+    else:
+        zeros1, zeros2 = jnp.zeros((n_pix, c1), jnp.float32), jnp.zeros((n_pix, c2), jnp.float32)
+    carry = (fresh(lane, lane < count), zeros1, zeros2, jnp.int32(slots), i0, i0, i0, i0)
+    _, film, film_sq, _, rays, rr_dead, vertices, iterations = lax.while_loop(cond, body, carry)
+    if splat:
+        film, film_sq = _splat_items(scene, spec, key, sample0, first, count, film)
     # Lane utilisation = vertices / (iterations * slots): the share of shaded lanes
     # that held a live path.
     counters = {"rays": rays, "rr_terminated": rr_dead, "vertices": vertices, "lane_slots": iterations * slots}
@@ -153,21 +200,52 @@ def path_film(scene: Scene, spec: SceneSpec, key, sample0, n_samples, slots: int
     3))`` unless splatting),
     counters as the integrators report them (``rays``, ``rr_terminated``) plus
     ``vertices`` (path vertices shaded) and ``lane_slots`` (iterations x slots,
-    summed over devices)."""
-    n_items = jnp.asarray(n_samples, jnp.int32) * (spec.width * spec.height)
+    summed over devices).
+
+    A splatting film keeps one estimate per work item until its loop ends, so it
+    runs blocks of at most :func:`samples_per_call` samples (a static bound on that
+    buffer), one after the other."""
+    n_samples = jnp.asarray(n_samples, jnp.int32)
     sample0 = jnp.asarray(sample0, jnp.int32)
+    n_pix = spec.width * spec.height
     mesh = host_mesh()
     m = 1 if mesh is None else mesh.size
     k = slots_for(spec, m, slots)
+    if spec.camera.filter_method != "splat":
+        return _over_devices(scene, spec, mesh, key, sample0, n_samples * n_pix, k, 0)
+    block = samples_per_call(spec, m, slots)
+    max_count = -(-block * n_pix // m)
+
+    def one(b, acc):
+        done = b * block
+        out = _over_devices(scene, spec, mesh, key, sample0 + done, jnp.minimum(block, n_samples - done) * n_pix, k, max_count)
+        return jax.tree_util.tree_map(jnp.add, acc, out)
+
+    c1, c2 = film_channels(spec.camera)
+    i0 = jnp.int32(0)
+    zero = (
+        jnp.zeros((n_pix, c1), jnp.float32),
+        jnp.zeros((n_pix, c2), jnp.float32),
+        {"rays": i0, "rr_terminated": i0, "vertices": i0, "lane_slots": i0},
+    )
+    return lax.fori_loop(0, (n_samples + block - 1) // block, one, zero)
+
+
+def _over_devices(scene: Scene, spec: SceneSpec, mesh, key, sample0, n_items, slots: int, max_count: int):
+    """Work items ``0 .. n_items - 1`` of samples from `sample0` on, shared out in
+    contiguous ranges over the host devices (each at most `max_count` items when
+    splatting)."""
     if mesh is None:
-        return _film_loop(scene, spec, key, sample0, jnp.int32(0), n_items, k)
+        return _film_loop(scene, spec, key, sample0, jnp.int32(0), n_items, slots, max_count)
     from jax.sharding import PartitionSpec as P
+
+    m = mesh.size
 
     def per_device(scene, key, sample0, n_items):
         share = (n_items + m - 1) // m
         first = lax.axis_index("rays").astype(jnp.int32) * share
         count = jnp.clip(n_items - first, 0, share)
-        out = _film_loop(scene, spec, key, sample0, first, count, k)
+        out = _film_loop(scene, spec, key, sample0, first, count, slots, max_count)
         return jax.tree_util.tree_map(lambda x: lax.psum(x, "rays"), out)
 
     return jax.shard_map(
