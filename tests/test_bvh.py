@@ -209,3 +209,29 @@ def test_sharding_over_host_devices_changes_nothing():
     np.testing.assert_array_equal(np.asarray(sharded.prim), np.asarray(prim))
     np.testing.assert_array_equal(np.asarray(sharded.t), np.asarray(t))
     np.testing.assert_array_equal(np.asarray(sharded.b1), np.asarray(b1))
+
+
+def test_materialize_survives_xla_and_changes_no_value():
+    """jaxrt.bvh.triangle.materialize must reach the compiled program as a
+    conditional (else XLA fuses per-ray setup into every per-triangle test: see its
+    docstring); an identity cond, or a predicate read from an integer, is folded
+    away by XLA.  The values pass through unchanged."""
+    from jaxrt.bvh.triangle import materialize
+    from jaxrt.bvh.triangle_list import list_query, triangle_list
+
+    x = jnp.linspace(-1.0, 1.0, 64).reshape(16, 4)
+    k = jnp.arange(16, dtype=jnp.int32)
+
+    def f(x, k):
+        k2, y = materialize((k, jnp.sqrt(jnp.abs(x))))  # an integer leaf first
+        return y * k2[:, None].astype(jnp.float32)
+
+    assert " conditional(" in jax.jit(f).lower(x, k).compile().as_text()
+    plain = jax.jit(lambda x, k: jnp.sqrt(jnp.abs(x)) * k[:, None].astype(jnp.float32))
+    np.testing.assert_array_equal(np.asarray(jax.jit(f)(x, k)), np.asarray(plain(x, k)))
+    tris = np.array([[[0, 0, 1], [1, 0, 1], [0, 1, 1]]], np.float32)
+    tl = triangle_list(tris)
+    o, d = jnp.zeros((8, 3)), jnp.tile(jnp.array([[0.2, 0.2, 1.0]]), (8, 1))
+    query = jax.jit(lambda o, d: list_query(tl, o, d, jnp.zeros(8), jnp.full(8, jnp.inf), True))
+    assert " conditional(" in query.lower(o, d).compile().as_text()
+    assert bool(np.all(np.asarray(query(o, d))))

@@ -155,7 +155,15 @@ def test_closest_hit_takes_the_nearer_of_triangles_and_spheres():
     sphere_first = np.asarray(ts) < np.asarray(tri.t)
     expected_prim = np.where(sphere_first, np.asarray(ps), np.asarray(tri.prim))
     np.testing.assert_array_equal(np.asarray(hit.prim), expected_prim)
-    np.testing.assert_array_equal(np.asarray(hit.t), np.minimum(np.asarray(ts), np.asarray(tri.t)))
+    # Triangle hits agree bit for bit.  A sphere hit's t is the same quadratic here and
+    # in the standalone sphere_query, but compiled in a different program: XLA:CPU
+    # contracts a * b + c into one FMA or not depending on how it fuses the
+    # surrounding code, so the root may differ in its last bits (it did by 1 ulp once
+    # the triangle list's ray setup got its own kernel).  Bit equality was asking for
+    # identical fusion decisions, not for a correct query.
+    t_hit, t_expected = np.asarray(hit.t), np.minimum(np.asarray(ts), np.asarray(tri.t))
+    np.testing.assert_array_equal(t_hit[~sphere_first], t_expected[~sphere_first])
+    np.testing.assert_array_max_ulp(t_hit[sphere_first], t_expected[sphere_first], maxulp=4)
     assert 0 < sphere_first.mean() < 1 and 0 < (np.asarray(tri.prim) >= 0).mean()
     np.testing.assert_array_equal(np.asarray(blocked), np.asarray(hit.prim) >= 0)
     assert np.all(np.asarray(hit.b1)[sphere_first] == 0)

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxrt.bvh.triangle import edge_functions, intersect_triangles, permuted_triangles, shear_ray
+from jaxrt.bvh.triangle import edge_functions, intersect_triangles, materialize, permuted_triangles, shear_ray
 
 __all__ = ["TriangleList", "triangle_list", "list_query", "MAX_TRIANGLES", "CHUNK_RAYS"]
 
@@ -102,6 +102,10 @@ def _chunk_query(tl: TriangleList, origins, directions, t_min, t_max, any_hit: b
     # A zero direction hits nothing (NaN shear already makes every t invalid; the
     # explicit empty interval keeps that independent of NaN comparisons).
     t_max = jnp.where(jnp.all(directions == 0, axis=-1), -jnp.inf, t_max)
+    # Each ray's setup (and whatever made the ray: a shadow ray's offset origin) once
+    # per ray, not once per triangle inside the (triangles, rays) test: Cornell-box
+    # shadow rays took half the time.
+    ray, t_min, t_max = materialize((ray, t_min, t_max))
     dist = _distances(tl, ray, t_min, t_max)
     if any_hit:
         return jnp.any(dist < jnp.inf, axis=0)
