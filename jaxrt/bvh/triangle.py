@@ -64,7 +64,7 @@ def materialize(values):
     does not help: the CPU pipeline strips it before fusion.)
     """
     # x == x is always true for an integer, and XLA folds it: the predicate reads a float.
-    floats = [x for x in jax.tree_util.tree_leaves(values) if jnp.issubdtype(x.dtype, jnp.floating)]
+    floats = [x for x in jax.tree_util.tree_leaves(values) if jnp.issubdtype(x.dtype, jnp.inexact)]
     first = floats[0].reshape(-1)[0]
     keep = (first == first) | (first != first)  # always true, but not a constant
     return lax.cond(keep, lambda v: v, lambda v: jax.tree_util.tree_map(jnp.zeros_like, v), values)

@@ -21,6 +21,7 @@ import enum
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 
 class Purpose(enum.IntEnum):
@@ -86,11 +87,21 @@ def _to_unit(bits: jax.Array) -> jax.Array:
 
 
 def _draw(k0, k1, pixels, sample, dim, extra_keys) -> jax.Array:
+    from jaxrt.bvh.triangle import materialize
+
     out = []
     for block in range((dim + 1) // 2):
         b0, b1 = (k0, k1) if block == 0 else extra_keys(block)
-        out.extend(threefry2x32(b0, b1, pixels, sample))
-    return jnp.stack([_to_unit(w) for w in out[:dim]], axis=-1)
+        x0, x1 = threefry2x32(b0, b1, pixels, sample)
+        # Both numbers of a hash as one complex64 per lane, materialised: one buffer,
+        # one hash per lane.  A draw feeds several stages (a BSDF sample's direction,
+        # its pdf, each material kind), and XLA:CPU copies the unrolled hash into
+        # every consumer's fusion (a mis-plates vertex computed 23 hashes for the 6
+        # it draws); materialised as two arrays or an (n, 2) one, it still hashed
+        # once per number.
+        pair = materialize(lax.complex(_to_unit(x0), _to_unit(x1)))
+        out.extend([jnp.real(pair), jnp.imag(pair)])
+    return jnp.stack(out[:dim], axis=-1)
 
 
 def uniforms(
