@@ -96,7 +96,7 @@ def _draw(k0, k1, pixels, sample, dim, extra_keys) -> jax.Array:
         # Both numbers of a hash as one complex64 per lane, materialised: one buffer,
         # one hash per lane.  A draw feeds several stages (a BSDF sample's direction,
         # its pdf, each material kind), and XLA:CPU copies the unrolled hash into
-        # every consumer's fusion (a mis-plates vertex computed 23 hashes for the 6
+        # every consumer's fusion (a mis-plates vertex computed 23 hashes for the 5
         # it draws); materialised as two arrays or an (n, 2) one, it still hashed
         # once per number.
         pair = materialize(lax.complex(_to_unit(x0), _to_unit(x1)))
