@@ -15,6 +15,11 @@ from __future__ import annotations
 import os
 
 _FLAG = "--xla_force_host_platform_device_count"
+# Not set, though measured faster: ``--xla_cpu_experimental_ynn_fusion_type=`` (no
+# YNNPACK library fusions) made renders take 0.70-0.82x the time in jaxlib 0.10.2,
+# by letting XLA fuse the reductions itself; but XLA:CPU then miscompiled the GGX
+# sampler's weight inside some fusions (tests/test_bsdfs.py's white rough conductor
+# mean weight came out 0.867 instead of 0.988, 12 % of samples near 0).
 
 
 def configure_host_devices(count: int | None = None) -> int:
