@@ -28,7 +28,6 @@ has no reverse-mode derivative; gradients use the full-batch schedule
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 
 import jax
