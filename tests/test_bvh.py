@@ -212,11 +212,11 @@ def test_sharding_over_host_devices_changes_nothing():
 
 
 def test_materialize_survives_xla_and_changes_no_value():
-    """jaxrt.bvh.triangle.materialize must reach the compiled program as a
+    """jaxrt.fusion.materialize must reach the compiled program as a
     conditional (else XLA fuses per-ray setup into every per-triangle test: see its
     docstring); an identity cond, or a predicate read from an integer, is folded
     away by XLA.  The values pass through unchanged."""
-    from jaxrt.bvh.triangle import materialize
+    from jaxrt.fusion import materialize
     from jaxrt.bvh.triangle_list import list_query, triangle_list
 
     x = jnp.linspace(-1.0, 1.0, 64).reshape(16, 4)

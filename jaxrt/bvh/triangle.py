@@ -27,6 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from jaxrt.fusion import materialize
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -47,27 +49,6 @@ class ShearedRay:
     kz: jax.Array
     origin: jax.Array
     shear: jax.Array
-
-
-def materialize(values):
-    """Compute `values` once, as buffers, before any consumer reads them.
-
-    XLA's CPU fusion copies a cheap-looking elementwise producer into every consumer
-    fusion, so the edge functions would be recomputed for each of hit, t, b1 and b2
-    (we measured four copies of the whole test per traversal step), and a ray's
-    setup (shadow-ray origin, shear) would be recomputed for every triangle it is
-    tested against.  Operands of a conditional must exist as buffers, so passing the
-    values through a `cond` whose predicate XLA cannot fold forces one computation.
-    The branch not taken returns zeros: XLA (jaxlib 0.10) turns a conditional whose
-    branches are both the identity into a select and fuses straight through it
-    (tests/test_bvh.py checks the conditional survives).  (`lax.optimization_barrier`
-    does not help: the CPU pipeline strips it before fusion.)
-    """
-    # x == x is always true for an integer, and XLA folds it: the predicate reads a float.
-    floats = [x for x in jax.tree_util.tree_leaves(values) if jnp.issubdtype(x.dtype, jnp.inexact)]
-    first = floats[0].reshape(-1)[0]
-    keep = (first == first) | (first != first)  # always true, but not a constant
-    return lax.cond(keep, lambda v: v, lambda v: jax.tree_util.tree_map(jnp.zeros_like, v), values)
 
 
 def _split(x: jax.Array) -> tuple[jax.Array, jax.Array]:

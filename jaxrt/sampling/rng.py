@@ -23,6 +23,8 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from jaxrt.fusion import materialize
+
 
 class Purpose(enum.IntEnum):
     """What a draw is for (the fixed dimension layout of one bounce)."""
@@ -87,8 +89,6 @@ def _to_unit(bits: jax.Array) -> jax.Array:
 
 
 def _draw(k0, k1, pixels, sample, dim, extra_keys) -> jax.Array:
-    from jaxrt.bvh.triangle import materialize
-
     out = []
     for block in range((dim + 1) // 2):
         b0, b1 = (k0, k1) if block == 0 else extra_keys(block)
