@@ -42,6 +42,7 @@ from jaxrt.errors import JaxrtInputError
 from jaxrt.film_filter import FILTERS
 from jaxrt.sampling.warp import square_to_uniform_disk_concentric, square_to_uniform_ngon
 from jaxrt.scene.description import CameraDesc, FilmDesc
+from jaxrt.vecmath import dot, mat_vec
 
 __all__ = ["CameraSpec", "CameraParams", "camera_from_desc", "generate_rays", "primary_t_max", "project_to_film"]
 
@@ -283,16 +284,16 @@ def generate_rays(
         # The screen scaled to the focus distance keeps the field of view (lecture).
         d = screen * params.focus_distance - origin
     # d_z is 1 (pinhole) or F > 0 (thin lens), so the length never vanishes.
-    d = d / jnp.linalg.norm(d, axis=-1, keepdims=True)
+    d = d / jnp.sqrt(dot(d, d))[:, None]
     t_min = params.near_clip / d[:, 2]
 
     rotation = params.world_from_camera[:3, :3]
     translation = params.world_from_camera[:3, 3]
-    origins = origin @ rotation.T + translation[None, :]
-    directions = d @ rotation.T
+    origins = mat_vec(rotation, origin) + translation[None, :]
+    directions = mat_vec(rotation, d)
     # Keeps directions unit after float32 rounding of the rotation; for a rigid
     # transform this is a no-op, so t_min stays valid.
-    directions = directions / jnp.linalg.norm(directions, axis=-1, keepdims=True)
+    directions = directions / jnp.sqrt(dot(directions, directions))[:, None]
     return origins, directions, t_min
 
 
@@ -303,7 +304,7 @@ def primary_t_max(params: CameraParams, directions: Float[ArrayLike, "n 3"]) -> 
     the z = 0 plane for both camera kinds, so the clipped interval is exactly the
     depths [near_clip, far_clip] (Mitsuba measures from the near plane instead:
     the same interval)."""
-    d_z = jnp.asarray(directions, jnp.float32) @ params.world_from_camera[:3, 2]
+    d_z = dot(jnp.asarray(directions, jnp.float32), params.world_from_camera[None, :3, 2])
     # Camera rays always look forwards (d_z > 0); the guard only keeps it finite.
     return params.far_clip / jnp.where(d_z > 0, d_z, 1.0)
 

@@ -29,8 +29,56 @@ def safe_div(a: Array, b: Array) -> Array:
     return jnp.where(nonzero, a / jnp.where(nonzero, b, 1), 0)
 
 
+# Sums, maxima and minima over a short last axis (a vector's 3 components) are
+# written out as elementwise operations rather than reductions: XLA:CPU (jaxlib
+# 0.10) hands every reduction to a YNNPACK library call, which cuts the elementwise
+# chain around it into separate kernels with their intermediates in memory.  In a
+# Cornell-box path vertex those calls took 30 % of the time.  The order is the
+# sequential one, ((x0 + x1) + x2).
+
+
+def component_sum(x: Float[Array, "... k"]) -> Float[Array, "..."]:
+    """Sum over the (short, static) last axis, without a reduction."""
+    out = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        out = out + x[..., i]
+    return out
+
+
+def component_max(x: Float[Array, "... k"]) -> Float[Array, "..."]:
+    """Maximum over the (short, static) last axis, without a reduction (NaN
+    propagates, as in ``jnp.max``)."""
+    out = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        out = jnp.maximum(out, x[..., i])
+    return out
+
+
+def component_min(x: Float[Array, "... k"]) -> Float[Array, "..."]:
+    """Minimum over the (short, static) last axis, without a reduction."""
+    out = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        out = jnp.minimum(out, x[..., i])
+    return out
+
+
+def component_any(x: Array) -> Array:
+    """``jnp.any(x, axis=-1)`` over a short last axis, without a reduction."""
+    out = x[..., 0]
+    for i in range(1, x.shape[-1]):
+        out = out | x[..., i]
+    return out
+
+
 def dot(a: Float[Array, "... 3"], b: Float[Array, "... 3"]) -> Float[Array, "..."]:
-    return jnp.sum(a * b, axis=-1)
+    return component_sum(a * b)
+
+
+def mat_vec(m: Float[Array, "3 3"], v: Float[Array, "... 3"]) -> Float[Array, "... 3"]:
+    """``m @ v`` for each vector of `v` (i.e. ``v @ m.T``), written out: XLA:CPU makes a
+    (n, 3) x (3, 3) product a library call, like a reduction."""
+    col = lambda j: m[:, j].reshape((1,) * (v.ndim - 1) + (3,))  # noqa: E731
+    return v[..., 0:1] * col(0) + v[..., 1:2] * col(1) + v[..., 2:3] * col(2)
 
 
 def normalize(v: Float[Array, "... 3"]) -> Float[Array, "... 3"]:

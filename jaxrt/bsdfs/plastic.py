@@ -77,7 +77,8 @@ row's (:mod:`jaxrt.bsdfs.distribution`).
 `params`: ``reflectance`` (n, 3) diffuse base, linear RGB, textures already looked up;
 ``int_ior``, ``ext_ior`` (n,); ``roughness`` (n,) alpha (0 = smooth coat); optionally
 ``distribution``, ``shadowing``, ``model`` (n,) int32, ``transmittance`` (n, 64) and
-``internal_reflectance`` (n,).
+``internal_reflectance`` (n,), and ``diffuse_transmittance`` (n,) as
+:func:`material_constants` computes it (else it is computed here, per row).
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
 from jaxrt.bsdfs._math import as_float, dot, normalize, reflect, reflect_z, safe_div
+from jaxrt.vecmath import component_sum
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS
 from jaxrt.bsdfs.fresnel import fresnel_dielectric
@@ -101,6 +103,7 @@ __all__ = [
     "is_smooth",
     "relative_ior",
     "diffuse_transmittance",
+    "material_constants",
     "specular_probability",
     "MODELS",
     "JAXRT",
@@ -195,6 +198,15 @@ def _fresnel(cos_theta: Array, eta: Array) -> Array:
     return fresnel_dielectric(cos_theta, eta)[0]
 
 
+def material_constants(params: dict) -> dict:
+    """Per-material values that depend on no direction, computed once per row of the
+    material table and gathered per lane by the integrator's dispatch
+    (:func:`jaxrt.integrators.bsdf_dispatch`): ``diffuse_transmittance`` (16 Fresnel
+    evaluations, otherwise repeated at every lane and every call).  Still a function
+    of the scene's parameters, so derivatives flow through it."""
+    return {"diffuse_transmittance": diffuse_transmittance(relative_ior(params))}
+
+
 def specular_probability(params: dict, wi: Float[Array, "n 3"]) -> Float[Array, " n"]:
     """(n,) probability ``p_spec`` with which :func:`sample` picks the specular lobe.
 
@@ -208,7 +220,7 @@ def specular_probability(params: dict, wi: Float[Array, "n 3"]) -> Float[Array, 
     """
     wi = as_float(wi)
     f_i = _fresnel(wi[..., 2], relative_ior(params, wi.dtype))
-    diffuse_mean = jnp.maximum(jnp.mean(_reflectance(params, wi), axis=-1), 0)
+    diffuse_mean = jnp.maximum(component_sum(_reflectance(params, wi)) / 3, 0)
     p_jaxrt = safe_div(f_i, f_i + (1 - f_i) * diffuse_mean)
     if "model" not in params:
         return p_jaxrt
@@ -222,7 +234,11 @@ def _diffuse(params: dict, wi: Array, wo: Array, eta: Array) -> Array:
     """(n, 3) diffuse lobe times cos(theta_o), without the one-sided mask."""
     t_i = 1 - _fresnel(wi[..., 2], eta)
     t_o = 1 - _fresnel(wo[..., 2], eta)
-    scale = safe_div(t_i * t_o * jnp.maximum(wo[..., 2], 0), math.pi * diffuse_transmittance(eta))
+    if "diffuse_transmittance" in params:
+        transmitted = jnp.asarray(params["diffuse_transmittance"], wi.dtype)
+    else:
+        transmitted = diffuse_transmittance(eta)
+    scale = safe_div(t_i * t_o * jnp.maximum(wo[..., 2], 0), math.pi * transmitted)
     if "model" in params:
         # Mitsuba's roughplastic: rough transmittances and its internal reflectance.
         t_i = _mitsuba_transmittance(params, wi[..., 2])

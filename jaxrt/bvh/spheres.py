@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from jaxrt.vecmath import normalize
+from jaxrt.vecmath import component_any, dot, normalize
 
 __all__ = ["Spheres", "WithSpheres", "spheres", "sphere_query", "sphere_hit_point"]
 
@@ -81,15 +81,15 @@ def _distances(sph: Spheres, origins, directions, t_min, t_max):
     r = sph.radius[:, None]
     f = origins[None] - c
     d = directions[None]
-    a = jnp.sum(d * d, axis=-1)
-    b = jnp.sum(f * d, axis=-1)  # half the linear coefficient
+    a = dot(d, d)
+    b = dot(f, d)  # half the linear coefficient
     safe_a = jnp.where(a > 0, a, 1.0)
     closest = f - (b / safe_a)[..., None] * d
-    l = jnp.sqrt(jnp.sum(closest * closest, axis=-1))
+    l = jnp.sqrt(dot(closest, closest))
     disc = a * (r - l) * (r + l)  # b^2 - a c, without its cancellation
     root = jnp.sqrt(jnp.where(disc >= 0, disc, 0.0))
     q = -(b + jnp.where(b < 0, -root, root))
-    cc = jnp.sum(f * f, axis=-1) - r * r
+    cc = dot(f, f) - r * r
     t0 = q / safe_a
     t1 = cc / jnp.where(q != 0, q, 1.0)
     t1 = jnp.where(q != 0, t1, t0)
@@ -105,10 +105,14 @@ def sphere_query(sph: Spheres, origins, directions, t_min, t_max, any_hit: bool)
     t_max`` ((n,) each).  Directions need not be unit length; a zero one hits
     nothing."""
     dist = _distances(sph, origins, directions, t_min, t_max)
+    # Over the few spheres one by one, not as reductions (see jaxrt.vecmath: XLA:CPU
+    # makes each reduction a library call that splits the fusion around it).
     if any_hit:
-        return jnp.any(dist < jnp.inf, axis=0)
-    k = jnp.argmin(dist, axis=0).astype(jnp.int32)
-    t = jnp.min(dist, axis=0)
+        return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
+    t, k = dist[0], jnp.zeros(dist.shape[1], jnp.int32)
+    for s in range(1, dist.shape[0]):
+        closer = dist[s] < t  # strict: the first of equal distances wins, as argmin
+        t, k = jnp.where(closer, dist[s], t), jnp.where(closer, s, k)
     found = t < jnp.inf
     return t, jnp.where(found, sph.first_prim + k, -1)
 

@@ -33,6 +33,7 @@ from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threade
 from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
 from jaxrt.bvh.spheres import WithSpheres, sphere_query
 from jaxrt.bvh.triangle_list import TriangleList, list_query
+from jaxrt.fusion import materialize
 
 DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8
@@ -333,6 +334,10 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
     n = origins.shape[0]
     t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
     t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
+    # The rays as buffers: each sphere (and each triangle of a list) reads them, and
+    # XLA would otherwise recompute a shadow ray's offset origin for every one.
+    origins, directions, t_min, t_max = materialize((origins, directions, t_min, t_max))
+
     def run(b, o, d, lo, hi):
         if isinstance(b, WithSpheres):
             if any_hit:
@@ -356,7 +361,12 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
         return prim >= 0 if any_hit else Hit(t=t, prim=prim, b1=b1, b2=b2)
 
     if not shard:
-        return run(bvh, origins, directions, t_min, t_max)
+        out = run(bvh, origins, directions, t_min, t_max)
+        # A hit feeds many gathers (vertices, normals, material, emission) and a
+        # shadow ray's answer several products; without the barrier XLA copies the
+        # sphere or triangle-list tests (elementwise, so fusible) into each.  (The
+        # interval goes along as the float materialize's predicate reads.)
+        return materialize((out, t_max))[0]
     return _over_devices(run, bvh, origins, directions, t_min, t_max)
 
 

@@ -31,6 +31,7 @@ from jax import lax
 
 from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max
+from jaxrt.fusion import materialize
 from jaxrt.integrators.bsdf_dispatch import eval_bsdf, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin, triangle_point_error
@@ -58,7 +59,7 @@ from jaxrt.materials import albedo
 from jaxrt.sampling.rng import Purpose, Streams
 from jaxrt.sampling.warp import to_local, to_world
 from jaxrt.scene.compile import Scene, SceneSpec
-from jaxrt.vecmath import dot
+from jaxrt.vecmath import component_any, dot
 
 # Shadow rays stop this fraction short of the light so they do not hit it.  For area
 # lights the end point is also moved off the light by its error bound (as the origin
@@ -189,6 +190,11 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
             distance = jnp.where(is_env, jnp.inf, distance)
             direction = jnp.where(is_env[:, None], wl, direction)
 
+    # The light sample as buffers: it feeds the BSDF, the MIS weight, the shadow ray
+    # and the contribution, and XLA copies its long elementwise chain into each.
+    radiance, density, distance, direction, density_mis, light_end = materialize(
+        (radiance, density, distance, direction, density_mis, light_end)
+    )
     wo_local = to_local(direction, frame_n)
     f, pdf_bsdf = eval_bsdf(scene, spec, si.material, si.uv, wi_local, wo_local)
     density = lax.stop_gradient(density)
@@ -202,7 +208,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
         jnp.where(is_area | is_env | is_sphere, pdf_bsdf, 0.0),
         True,
     )
-    usable = valid & (p_nee > 0) & jnp.any(f > 0, axis=-1) & jnp.any(radiance > 0, axis=-1) & (w > 0)
+    usable = valid & (p_nee > 0) & component_any(f > 0) & component_any(radiance > 0) & (w > 0)
     # Shadow ray from the side of the surface the light is on, off both surfaces.
     origin = offset_ray_origin(si.p, si.p_error, si.ng, direction)
     if light_end is not None:
@@ -231,7 +237,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
     else:
         blocked = trace.occluded(scene.bvh, origin, direction, 0.0, t_max)
     scale = jnp.where(usable & ~blocked, w / jnp.where(p_nee > 0, p_nee, 1.0), 0.0)
-    return f * radiance * scale[:, None], usable.astype(jnp.int32)
+    return materialize((f * radiance * scale[:, None], usable.astype(jnp.int32)))
 
 
 @jax.tree_util.register_dataclass
@@ -311,7 +317,8 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         scene.bvh, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, s.t_max, -jnp.inf)
     )
     rays = jnp.sum(active.astype(jnp.int32))
-    si = interaction(scene, spec, hit, d, s.o)
+    # The hit's geometry as buffers, read by every later stage.
+    si = materialize(interaction(scene, spec, hit, d, s.o))
     found = active & si.valid
     escaped = active & ~si.valid
 
@@ -376,7 +383,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     wo = to_world(bs.wo, ns)
     throughput = throughput * bs.weight
     eta_scale = s.eta_scale * jnp.where(bs.delta, bs.eta**2, 1.0)
-    go_on = go_on & (bs.pdf > 0) & jnp.any(bs.weight > 0, axis=-1)
+    go_on = go_on & (bs.pdf > 0) & component_any(bs.weight > 0)
 
     # Russian roulette on what the path carries onwards (its NEE is already in).
     a = albedo(scene.materials, spec.material_kinds, scene.textures, si.material, si.uv)

@@ -46,6 +46,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxrt.vecmath import component_max, component_sum
+
 MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
 SELECTION_MODES = ("power", "uniform")
@@ -95,12 +97,12 @@ def survival_probability(
     """
     throughput = jax.lax.stop_gradient(throughput)
     albedo = jax.lax.stop_gradient(albedo)
-    t_max = jnp.max(throughput, axis=-1)
+    t_max = component_max(throughput)
     by_mode = jnp.stack(
         [
             jnp.ones_like(t_max),
             jnp.broadcast_to(fixed_p, t_max.shape),
-            jnp.clip(jnp.mean(albedo, axis=-1), 0.1, 0.9),
+            jnp.clip(component_sum(albedo) / 3.0, 0.1, 0.9),
             jnp.clip(t_max, 0.0, 1.0),
             jnp.minimum(1.0, t_max * eta_scale),
             jnp.minimum(t_max * eta_scale, 0.95),

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 from jaxrt.bvh.spheres import sphere_hit_point
 from jaxrt.bvh.traverse import Hit
 from jaxrt.scene.compile import Scene, SceneSpec
-from jaxrt.vecmath import normalize
+from jaxrt.vecmath import component_max, dot, normalize
 
 
 @jax.tree_util.register_dataclass
@@ -81,7 +81,7 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array, o
         # Analytic spheres carry no UVs (textures need a mesh's); (0, 0) like a
         # triangle vertex's.
         uv = jnp.where(on_sphere, 0.0, uv)
-    front = jnp.sum(ng * direction, axis=-1) < 0
+    front = dot(ng, direction) < 0
     return Interaction(
         valid=valid,
         p=p,
@@ -147,7 +147,7 @@ def point_error(v: jax.Array, bv0: jax.Array, bv1: jax.Array, bv2: jax.Array, p:
     **Arguments:** `v` (n, 3, 3) the vertices, `bv0`, `bv1`, `bv2` (n, 3) the
     products ``b_i v_i``, `p` (n, 3) their sum.
     """
-    extent = jnp.max(jnp.abs(v - p[:, None, :]), axis=(1, 2))[:, None]
+    extent = component_max(component_max(jnp.abs(v - p[:, None, :])))[:, None]
     return gamma(4) * (jnp.abs(bv0) + jnp.abs(bv1) + jnp.abs(bv2)) + _TEST_ERROR * extent
 
 
@@ -156,8 +156,8 @@ def triangle_point_error(v: jax.Array, p: jax.Array) -> jax.Array:
     (a light sample from :func:`jaxrt.lights.area.sample_triangle`, whose weights
     are rounded like the hit's), bounding ``sum_i |b_i v_i|`` by ``max_i |v_i|`` per
     axis."""
-    extent = jnp.max(jnp.abs(v - p[:, None, :]), axis=(1, 2))[:, None]
-    return gamma(4) * jnp.max(jnp.abs(v), axis=1) + _TEST_ERROR * extent
+    extent = component_max(component_max(jnp.abs(v - p[:, None, :])))[:, None]
+    return gamma(4) * jnp.maximum(jnp.maximum(jnp.abs(v[:, 0]), jnp.abs(v[:, 1])), jnp.abs(v[:, 2])) + _TEST_ERROR * extent
 
 
 def sphere_point_error(p: jax.Array, radius: jax.Array) -> jax.Array:
@@ -193,9 +193,9 @@ def offset_ray_origin(p: jax.Array, p_error: jax.Array, ng: jax.Array, w: jax.Ar
     # Ray origins only feed ray queries, which run on detached rays anyway (and
     # nextafter has no derivative).
     p, p_error, ng, w = (jax.lax.stop_gradient(x) for x in (p, p_error, ng, w))
-    d = jnp.sum(jnp.abs(ng) * p_error, axis=-1, keepdims=True)
+    d = dot(jnp.abs(ng), p_error)[:, None]
     offset = d * ng
-    offset = jnp.where(jnp.sum(w * ng, axis=-1, keepdims=True) < 0, -offset, offset)
+    offset = jnp.where(dot(w, ng)[:, None] < 0, -offset, offset)
     po = p + offset
     po = jnp.where(offset > 0, jnp.nextafter(po, jnp.inf), jnp.where(offset < 0, jnp.nextafter(po, -jnp.inf), po))
     return po

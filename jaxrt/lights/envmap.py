@@ -52,6 +52,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.lights.selection import REC709_LUMINANCE
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
+from jaxrt.vecmath import dot
 
 __all__ = [
     "CONVENTIONS",
@@ -272,7 +273,7 @@ def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n
     """
     dm = _to_map(env, d)
     uv = direction_to_uv(dm, env.convention)
-    norm = jnp.sqrt(jnp.sum(dm * dm, axis=-1))
+    norm = jnp.sqrt(dot(dm, dm))
     # sin(theta) from the direction itself: exact near the poles, unlike sin(pi v).
     sin_theta = jnp.sqrt(dm[..., 0] ** 2 + dm[..., 2] ** 2) / norm
     ok = sin_theta > 0

@@ -54,6 +54,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, discrete_pmf, sample_discrete
+from jaxrt.vecmath import component_sum, dot
 
 __all__ = [
     "AREA",
@@ -444,12 +445,12 @@ def _spot_weights(table: LightTable, emitters, x):
     start, n_spot = table.spot_start, table.n_spot
     pmf_spot = table.pmf[start : start + n_spot]
     to_x = x[:, None, :] - emitters.spot_position[None]
-    dist = jnp.sqrt(jnp.maximum(jnp.sum(to_x * to_x, axis=-1), 1e-30))
-    cos = jnp.sum(to_x * emitters.spot_direction[None], axis=-1) / dist
+    dist = jnp.sqrt(jnp.maximum(dot(to_x, to_x), 1e-30))
+    cos = dot(to_x, emitters.spot_direction[None]) / dist
     covered = cos > emitters.spot_cos_outer[None]
     w = jnp.where(covered, pmf_spot[None], 0.0)
     p_other = jnp.maximum(1.0 - jnp.sum(pmf_spot), 0.0) if table.dist_other is not None else 0.0
-    return w, p_other + jnp.sum(w, axis=-1), p_other
+    return w, p_other + component_sum(w), p_other
 
 
 def selection_scale(table: LightTable, emitters, x) -> Float[Array, " n"]:

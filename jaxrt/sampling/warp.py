@@ -21,7 +21,7 @@ import math
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.vecmath import safe_sqrt
+from jaxrt.vecmath import dot, safe_sqrt
 
 __all__ = [
     "square_to_uniform_disk_concentric",
@@ -432,4 +432,4 @@ def to_local(v: Float[ArrayLike, "... 3"], n: Float[ArrayLike, "... 3"]) -> Floa
     v = _as_float(v)
     n = _as_float(n)
     s, t = coordinate_system(n)
-    return jnp.stack([jnp.sum(v * s, axis=-1), jnp.sum(v * t, axis=-1), jnp.sum(v * n, axis=-1)], axis=-1)
+    return jnp.stack([dot(v, s), dot(v, t), dot(v, n)], axis=-1)

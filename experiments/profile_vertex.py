@@ -1,0 +1,172 @@
+"""Where a path vertex spends its time: one jitted path vertex on one CPU device,
+timed, then traced with JAX's profiler and broken down by XLA kernel.
+
+Run:
+    python experiments/profile_vertex.py scenes/mitsuba/mis-plates.xml [--lanes 8192]
+        [--depth 1] [--top 25] [--hlo]
+    python experiments/profile_vertex.py scenes/mitsuba/thinlens.xml --render 16
+
+`--render SPP` profiles a whole render instead (the slot-refill loop on every host
+device: vertex, film, refill with fresh camera rays), kernels summed over devices.
+
+The lanes hold the camera rays of pixels 0 .. lanes-1 (wrapping over the film),
+advanced by `--depth` vertices first, so the timed vertex sees the mix of
+materials and live lanes a render would at that depth.  The vertex is the one the
+slot-refill schedule runs (traversal unsharded).  Prints the vertex's median time
+over repetitions, then the `--top` kernels of the profiler trace by total time with
+their share, and the number of kernels; `--hlo` also prints the compiled program's
+operation counts before and after fusion (how much XLA duplicates into fusions).
+
+This is a diagnostic, not a benchmark: times are per device (one core) and move
+with the machine's load; compare variants within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import gzip
+import json
+import pathlib
+import re
+import statistics
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def vertex_program(scene_path: str, lanes: int, depth: int):
+    """(jitted vertex, its scene and state arguments)."""
+    sys.path.insert(0, str(ROOT))
+    import jax
+    import jax.numpy as jnp
+
+    import jaxrt
+    from jaxrt.camera import primary_t_max, sample_primary_rays
+    from jaxrt.integrators.path import PathState, path_vertex
+    from jaxrt.integrators.path_refill import _LOCAL
+    from jaxrt.sampling.rng import Streams
+
+    cs = jaxrt.load_scene(scene_path)
+    scene, spec = cs.scene, cs.spec
+    device = jax.devices()[0]
+    key = jax.random.key(0)
+    n_pix = spec.width * spec.height
+    pixel = jnp.arange(lanes, dtype=jnp.int32) % n_pix
+    sample = jnp.arange(lanes, dtype=jnp.int32) // n_pix
+
+    @jax.jit
+    def start(scene, key):
+        o, d, t_min = sample_primary_rays(scene.camera, spec.camera, spec.width, key, sample, pixel)
+        return PathState.start(o, d, t_min, pixel, sample, t_max=primary_t_max(scene.camera, d))
+
+    @jax.jit
+    def vertex(scene, key, state):
+        streams = Streams.of(key, spec.max_depth + 1)
+        return path_vertex(scene, spec, _LOCAL, streams, state)
+
+    scene = jax.device_put(scene, device)
+    key = jax.device_put(key, device)
+    state = start(scene, key)
+    for _ in range(depth):
+        state, _, _ = vertex(scene, key, state)
+    return vertex, (scene, key, state)
+
+
+def median_ms(fn, args, reps: int) -> float:
+    import jax
+
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t)
+    return 1e3 * statistics.median(times)
+
+
+def kernel_times(fn, args, reps: int) -> tuple[dict, int]:
+    """Total microseconds per kernel name over `reps` calls, and kernels per call."""
+    import jax
+
+    with tempfile.TemporaryDirectory() as tmp:
+        with jax.profiler.trace(tmp, create_perfetto_trace=True):
+            for _ in range(reps):
+                jax.block_until_ready(fn(*args))
+        (trace,) = pathlib.Path(tmp).rglob("perfetto_trace.json.gz")
+        events = json.loads(gzip.decompress(trace.read_bytes()))
+    events = events["traceEvents"] if isinstance(events, dict) else events
+    totals: dict = collections.defaultdict(float)
+    count = 0
+    for e in events:
+        name = e.get("name", "")
+        # Kernels are the events named by HLO instructions; the rest are the
+        # runtime's and Python's own spans (which enclose the kernels).
+        if e.get("ph") != "X" or not re.match(r"^[a-z][a-z0-9_\-]*(\.\d+)?$", name):
+            continue
+        totals[name] += float(e.get("dur", 0.0))
+        count += 1
+    return totals, count // max(reps, 1)
+
+
+def hlo_counts(fn, args) -> None:
+    """Operation counts in the HLO before and after XLA's optimisation."""
+    lowered = fn.lower(*args)
+    before = lowered.as_text(dialect="hlo")
+    after = lowered.compile().as_text()
+    op = re.compile(r"=\s*[a-z0-9\[\]{},: ]*?\s([a-z\-]+)\(")
+    cb = collections.Counter(m.group(1) for m in op.finditer(before))
+    ca = collections.Counter(m.group(1) for m in op.finditer(after))
+    print("\n| op | before fusion | after | ratio |\n|---|---|---|---|")
+    for name, n in sorted(ca.items(), key=lambda kv: -kv[1])[:20]:
+        print(f"| {name} | {cb.get(name, 0)} | {n} | {n / max(cb.get(name, 0), 1):.2f} |")
+
+
+def profile_render(args) -> int:
+    sys.path.insert(0, str(ROOT))
+    import jaxrt
+
+    cs = jaxrt.load_scene(args.scene)
+    first = jaxrt.render(cs, spp=args.render, seed=0, progress=False)
+    seconds = jaxrt.render(cs, spp=args.render, seed=1, progress=False).render_seconds
+    totals, per_call = kernel_times(lambda: jaxrt.render(cs, spp=args.render, seed=2, progress=False).image, (), 1)
+    total = sum(totals.values())
+    print(f"{args.scene}: render {seconds:.2f} s at {args.render} spp (compile {first.compile_seconds:.1f} s), "
+          f"{per_call} kernel runs, {total / 1e6:.2f} s in kernels (all devices)")
+    print("\n| kernel | s | share |\n|---|---|---|")
+    for name, us in sorted(totals.items(), key=lambda kv: -kv[1])[: args.top]:
+        print(f"| {name} | {us / 1e6:.3f} | {us / total:.1%} |")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scene")
+    ap.add_argument("--lanes", type=int, default=8192)
+    ap.add_argument("--depth", type=int, default=1, help="vertices to advance the lanes first")
+    ap.add_argument("--reps", type=int, default=20)
+    ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--hlo", action="store_true")
+    ap.add_argument("--render", type=int, default=0, metavar="SPP", help="profile a whole render at SPP")
+    args = ap.parse_args(argv)
+    if args.render:
+        return profile_render(args)
+    fn, fargs = vertex_program(args.scene, args.lanes, args.depth)
+    ms = median_ms(fn, fargs, args.reps)
+    totals, per_call = kernel_times(fn, fargs, max(args.reps // 2, 1))
+    reps = max(args.reps // 2, 1)
+    total = sum(totals.values())
+    print(f"{args.scene}: vertex {ms:.2f} ms per {args.lanes} lanes (median of {args.reps}), "
+          f"{per_call} kernels per call, {total / reps / 1e3:.2f} ms in kernels per call")
+    print("\n| kernel | ms per call | share |\n|---|---|---|")
+    for name, us in sorted(totals.items(), key=lambda kv: -kv[1])[: args.top]:
+        print(f"| {name} | {us / reps / 1e3:.3f} | {us / total:.1%} |")
+    if args.hlo:
+        hlo_counts(fn, fargs)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

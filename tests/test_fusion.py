@@ -1,0 +1,93 @@
+"""What keeps XLA:CPU's fusion from costing us: reductions over a vector's components
+written out (jaxrt.vecmath), and stage results materialised (jaxrt.fusion).
+
+The helpers must compute exactly what the reductions they replace compute, and the
+compiled path vertex must contain none of the library calls they exist to avoid.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxrt.vecmath import component_any, component_max, component_min, component_sum, dot, mat_vec
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _samples(shape, seed=0):
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=shape).astype(np.float32) * rng.choice([1e-3, 1.0, 1e3], size=shape).astype(np.float32)
+    # Signed zeros, infinities and a NaN, where the reductions' semantics differ most.
+    flat = x.reshape(-1)
+    flat[:6] = [0.0, -0.0, np.inf, -np.inf, np.nan, 1.0]
+    return jnp.asarray(x)
+
+
+@pytest.mark.parametrize("shape", [(64, 3), (16, 4), (8, 3, 3), (32, 1)])
+def test_component_reductions_equal_jnp_reductions(shape):
+    x = _samples(shape)
+    np.testing.assert_array_equal(np.asarray(component_max(x)), np.asarray(jnp.max(x, axis=-1)))
+    np.testing.assert_array_equal(np.asarray(component_min(x)), np.asarray(jnp.min(x, axis=-1)))
+    np.testing.assert_array_equal(np.asarray(component_any(x > 0)), np.asarray(jnp.any(x > 0, axis=-1)))
+    # Sums are sequential, ((x0 + x1) + x2) in float32: exactly numpy's float32 sum
+    # in that order, and the reduction's value to rounding.
+    ref = np.asarray(x)
+    seq = ref[..., 0].copy()
+    with np.errstate(invalid="ignore"):
+        for i in range(1, shape[-1]):
+            seq = seq + ref[..., i]
+    np.testing.assert_array_equal(np.asarray(component_sum(x)), seq)
+    close = np.abs(ref).max(axis=-1) < 1e30
+    np.testing.assert_allclose(
+        np.asarray(component_sum(x))[close], np.asarray(jnp.sum(x, axis=-1))[close], rtol=1e-5, atol=1e-3
+    )
+
+
+def test_dot_and_mat_vec_equal_the_products_they_replace():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=(2, 128, 3)).astype(np.float32)
+    m = rng.normal(size=(3, 3)).astype(np.float32)
+    np.testing.assert_allclose(np.asarray(dot(a, b)), np.sum(a.astype(np.float64) * b, axis=-1), rtol=2e-6, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(mat_vec(jnp.asarray(m), jnp.asarray(a))), a.astype(np.float64) @ m.T, rtol=2e-6, atol=1e-6)
+    # Leading batch axes broadcast as in v @ m.T.
+    v = a.reshape(8, 16, 3)
+    np.testing.assert_allclose(np.asarray(mat_vec(jnp.asarray(m), jnp.asarray(v))), v @ m.T, rtol=2e-6, atol=1e-6)
+
+
+def _compiled_vertex(scene_file: str) -> str:
+    import jaxrt
+    from jaxrt.camera import primary_t_max, sample_primary_rays
+    from jaxrt.integrators.path import PathState, path_vertex
+    from jaxrt.integrators.path_refill import _LOCAL
+    from jaxrt.sampling.rng import Streams
+
+    cs = jaxrt.load_scene(ROOT / scene_file, width=32, height=32)
+    spec = cs.spec
+    pixel = jnp.arange(1024, dtype=jnp.int32)
+
+    def vertex(scene, key):
+        o, d, t_min = sample_primary_rays(scene.camera, spec.camera, spec.width, key, 0, pixel)
+        state = PathState.start(o, d, t_min, pixel, 0, t_max=primary_t_max(scene.camera, d))
+        return path_vertex(scene, spec, _LOCAL, Streams.of(key, spec.max_depth + 1), state)
+
+    return jax.jit(vertex).lower(cs.scene, jax.random.key(0)).compile().as_text()
+
+
+@pytest.mark.parametrize("scene_file", ["scenes/mitsuba/cornell-box.xml", "scenes/mitsuba/mis-plates.xml"])
+def test_compiled_path_vertex_has_no_library_reductions_and_keeps_its_barriers(scene_file):
+    """jaxlib 0.10's XLA:CPU turns each reduction into a YNNPACK library call that
+    splits the elementwise kernels around it (30 % of a Cornell vertex); the path
+    vertex has none left.  Without those splits XLA copies long producers into
+    every consumer, so the stage hand-offs (ray queries, interaction, light sample,
+    BSDF results) must reach the compiled program as conditionals: a mis-plates
+    vertex without them took 2.4x the time."""
+    hlo = _compiled_vertex(scene_file)
+    assert "__ynn_fusion" not in hlo
+    # Before the hand-offs were materialised these vertices compiled to 8 and 9
+    # conditionals (random draws, the triangle list's ray setup); now 21 and 28.
+    assert hlo.count(" conditional(") >= 16
