@@ -180,6 +180,7 @@ def render(
     *,
     progress: bool = True,
     on_pass: Callable[[int], None] | None = None,
+    seconds: float | None = None,
 ) -> RenderResult:
     """Render a scene progressively.
 
@@ -190,6 +191,9 @@ def render(
     - `seed`: the root of every random number of the render.
     - `progress`: show a progress bar (passes, samples/s, ETA) on stderr.
     - `on_pass`: called with the number of finished passes after each one.
+    - `seconds`: a time budget: stop after the first pass that ends once this many
+      seconds of rendering (``render_seconds``' clock, compile excluded) are used;
+      `spp` is then an upper bound.
 
     **Returns:** a :class:`RenderResult`.  Ctrl-C stops after the current pass and
     returns what was rendered, with ``interrupted=True``.
@@ -241,6 +245,8 @@ def render(
                 bar.set_postfix_str(f"{done * n / elapsed / 1e6:.2f} Msamples/s, {rays / elapsed / 1e6:.2f} Mrays/s")
             if on_pass is not None:
                 on_pass(done)
+            if seconds is not None and time.perf_counter() - start >= seconds:
+                break
     except KeyboardInterrupt:
         interrupted = True
     finally:

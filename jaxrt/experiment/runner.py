@@ -18,7 +18,6 @@ import json
 import os
 import platform
 import subprocess
-import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
@@ -34,12 +33,6 @@ MEASUREMENT_FIELDS = (
     "strategy", "budget_kind", "budget", "repetition", "seed", "spp", "render_seconds",
     "compile_seconds", "rays_traced", "rr_terminated", "mse", "relmse", "mean_difference", "image",
 )
-
-
-class _BudgetSpent(KeyboardInterrupt):
-    """Raised from the render's per-pass callback when a time budget is used up.
-    :func:`jaxrt.render` stops on KeyboardInterrupt after the current pass and returns
-    the passes done, which is exactly a time-budgeted render."""
 
 
 def image_name(strategy: str, budget: Budget, repetition: int) -> str:
@@ -136,15 +129,11 @@ def _render(scene, budget: Budget, seed: int):
         if result.interrupted:
             raise KeyboardInterrupt
         return result
-    state = {"start": time.perf_counter(), "spent": False}
-
-    def stop_when_spent(_passes: int) -> None:
-        if time.perf_counter() - state["start"] >= budget.value:
-            state["spent"] = True
-            raise _BudgetSpent
-
-    result = jaxrt.render(scene, 1 << 30, seed, progress=False, on_pass=stop_when_spent)
-    if not state["spent"]:
+    # The budget runs on the render's own clock, so render_seconds >= budget (a clock
+    # started before the call also counted the setup, and a fast pass could end the
+    # render before render_seconds reached the budget).
+    result = jaxrt.render(scene, 1 << 30, seed, progress=False, seconds=float(budget.value))
+    if result.interrupted:
         raise KeyboardInterrupt  # a real Ctrl-C: keep what was finished, stop the run
     return result
 
