@@ -124,6 +124,15 @@ def hlo_counts(fn, args) -> None:
         print(f"| {name} | {cb.get(name, 0)} | {n} | {n / max(cb.get(name, 0), 1):.2f} |")
 
 
+def print_kernels(totals: dict, top: int, unit: str, per_unit_us: float) -> None:
+    """The `top` kernels by total time, as a Markdown table in `unit` (microseconds
+    divided by `per_unit_us`) with their share of all kernel time."""
+    total = sum(totals.values())
+    print(f"\n| kernel | {unit} | share |\n|---|---|---|")
+    for name, us in sorted(totals.items(), key=lambda kv: -kv[1])[:top]:
+        print(f"| {name} | {us / per_unit_us:.3f} | {us / total:.1%} |")
+
+
 def profile_render(args) -> int:
     sys.path.insert(0, str(ROOT))
     import jaxrt
@@ -135,9 +144,7 @@ def profile_render(args) -> int:
     total = sum(totals.values())
     print(f"{args.scene}: render {seconds:.2f} s at {args.render} spp (compile {first.compile_seconds:.1f} s), "
           f"{per_call} kernel runs, {total / 1e6:.2f} s in kernels (all devices)")
-    print("\n| kernel | s | share |\n|---|---|---|")
-    for name, us in sorted(totals.items(), key=lambda kv: -kv[1])[: args.top]:
-        print(f"| {name} | {us / 1e6:.3f} | {us / total:.1%} |")
+    print_kernels(totals, args.top, "s", 1e6)
     return 0
 
 
@@ -160,9 +167,7 @@ def main(argv=None) -> int:
     total = sum(totals.values())
     print(f"{args.scene}: vertex {ms:.2f} ms per {args.lanes} lanes (median of {args.reps}), "
           f"{per_call} kernels per call, {total / reps / 1e3:.2f} ms in kernels per call")
-    print("\n| kernel | ms per call | share |\n|---|---|---|")
-    for name, us in sorted(totals.items(), key=lambda kv: -kv[1])[: args.top]:
-        print(f"| {name} | {us / reps / 1e3:.3f} | {us / total:.1%} |")
+    print_kernels(totals, args.top, "ms per call", reps * 1e3)
     if args.hlo:
         hlo_counts(fn, fargs)
     return 0
