@@ -22,15 +22,18 @@ def materialize(values):
     """Compute `values` once, as buffers, before any consumer reads them.
 
     XLA's CPU fusion copies a cheap-looking elementwise producer into every consumer
-    fusion (see the module docstring).  Operands of a conditional must exist as buffers, so passing the
-    values through a `cond` whose predicate XLA cannot fold forces one computation.
-    The branch not taken returns zeros: XLA (jaxlib 0.10) turns a conditional whose
-    branches are both the identity into a select and fuses straight through it
-    (tests/test_bvh.py checks the conditional survives).  (`lax.optimization_barrier`
-    does not help: the CPU pipeline strips it before fusion.)
+    fusion (see the module docstring).  Operands of a conditional must exist as
+    buffers, so passing the values through a `cond` whose predicate XLA cannot fold
+    forces one computation.  The branch not taken returns zeros: XLA (jaxlib 0.10)
+    turns a conditional whose branches are both the identity into a select and fuses
+    straight through it (tests/test_bvh.py and tests/test_fusion.py check the
+    conditional survives).  (`lax.optimization_barrier` does not help: the CPU
+    pipeline strips it before fusion.)  Any pytree of arrays, boolean-only included.
     """
-    # x == x is always true for an integer, and XLA folds it: the predicate reads a float.
-    floats = [x for x in jax.tree_util.tree_leaves(values) if jnp.issubdtype(x.dtype, jnp.inexact)]
-    first = floats[0].reshape(-1)[0]
+    # x == x is always true for an integer, and XLA folds it: the predicate reads a
+    # float (a leaf's own, or one converted from the first leaf, which XLA keeps).
+    leaves = jax.tree_util.tree_leaves(values)
+    floats = [x for x in leaves if jnp.issubdtype(x.dtype, jnp.inexact)]
+    first = (floats[0] if floats else leaves[0]).reshape(-1)[0].astype(jnp.float32)
     keep = (first == first) | (first != first)  # always true, but not a constant
     return lax.cond(keep, lambda v: v, lambda v: jax.tree_util.tree_map(jnp.zeros_like, v), values)

@@ -37,37 +37,38 @@ def safe_div(a: Array, b: Array) -> Array:
 # sequential one, ((x0 + x1) + x2).
 
 
-def component_sum(x: Float[Array, "... k"]) -> Float[Array, "..."]:
-    """Sum over the (short, static) last axis, without a reduction."""
+def _fold(op, x: Array) -> Array:
     out = x[..., 0]
     for i in range(1, x.shape[-1]):
-        out = out + x[..., i]
+        out = op(out, x[..., i])
     return out
+
+
+def component_sum(x: Float[Array, "... k"]) -> Float[Array, "..."]:
+    """Sum over the (short, static) last axis, without a reduction."""
+    return _fold(jnp.add, x)
 
 
 def component_max(x: Float[Array, "... k"]) -> Float[Array, "..."]:
     """Maximum over the (short, static) last axis, without a reduction (NaN
     propagates, as in ``jnp.max``)."""
-    out = x[..., 0]
-    for i in range(1, x.shape[-1]):
-        out = jnp.maximum(out, x[..., i])
-    return out
-
-
-def component_min(x: Float[Array, "... k"]) -> Float[Array, "..."]:
-    """Minimum over the (short, static) last axis, without a reduction."""
-    out = x[..., 0]
-    for i in range(1, x.shape[-1]):
-        out = jnp.minimum(out, x[..., i])
-    return out
+    return _fold(jnp.maximum, x)
 
 
 def component_any(x: Array) -> Array:
     """``jnp.any(x, axis=-1)`` over a short last axis, without a reduction."""
-    out = x[..., 0]
-    for i in range(1, x.shape[-1]):
-        out = out | x[..., i]
-    return out
+    return _fold(jnp.logical_or, x)
+
+
+def first_minimum(x: Float[Array, "k n"]) -> tuple[Float[Array, " n"], Array]:
+    """``(min, argmin)`` over the (short, static) leading axis, by an ordered pass
+    instead of XLA's variadic reduce (15 % of a Cornell-box render): the first of
+    equal minima wins, as in ``jnp.argmin``.  `x` must hold no NaN."""
+    best, index = x[0], jnp.zeros(x.shape[1:], jnp.int32)
+    for k in range(1, x.shape[0]):
+        closer = x[k] < best
+        best, index = jnp.where(closer, x[k], best), jnp.where(closer, k, index)
+    return best, index
 
 
 def dot(a: Float[Array, "... 3"], b: Float[Array, "... 3"]) -> Float[Array, "..."]:

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrt.vecmath import component_any, component_max, component_min, component_sum, dot, mat_vec
+from jaxrt.vecmath import component_any, component_max, component_sum, dot, first_minimum, mat_vec
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -32,7 +32,6 @@ def _samples(shape, seed=0):
 def test_component_reductions_equal_jnp_reductions(shape):
     x = _samples(shape)
     np.testing.assert_array_equal(np.asarray(component_max(x)), np.asarray(jnp.max(x, axis=-1)))
-    np.testing.assert_array_equal(np.asarray(component_min(x)), np.asarray(jnp.min(x, axis=-1)))
     np.testing.assert_array_equal(np.asarray(component_any(x > 0)), np.asarray(jnp.any(x > 0, axis=-1)))
     # Sums are sequential, ((x0 + x1) + x2) in float32: exactly numpy's float32 sum
     # in that order, and the reduction's value to rounding.
@@ -57,6 +56,26 @@ def test_dot_and_mat_vec_equal_the_products_they_replace():
     # Leading batch axes broadcast as in v @ m.T.
     v = a.reshape(8, 16, 3)
     np.testing.assert_allclose(np.asarray(mat_vec(jnp.asarray(m), jnp.asarray(v))), v @ m.T, rtol=2e-6, atol=1e-6)
+
+
+def test_first_minimum_is_argmin_with_its_ties():
+    rng = np.random.default_rng(2)
+    x = rng.integers(0, 4, size=(7, 256)).astype(np.float32)  # many ties
+    x[:, :8] = np.inf  # all-miss columns: index 0, as argmin
+    best, index = first_minimum(jnp.asarray(x))
+    np.testing.assert_array_equal(np.asarray(index), np.argmin(x, axis=0))
+    np.testing.assert_array_equal(np.asarray(best), np.min(x, axis=0))
+
+
+def test_materialize_keeps_a_boolean_only_tree():
+    """A shadow ray's answer is all booleans; the predicate is then read from a
+    converted leaf, which XLA must not fold either."""
+    from jaxrt.fusion import materialize
+
+    f = jax.jit(lambda x: materialize(jnp.sqrt(jnp.abs(x)) > 0.5))
+    x = jnp.linspace(-1.0, 1.0, 64)
+    assert " conditional(" in f.lower(x).compile().as_text()
+    np.testing.assert_array_equal(np.asarray(f(x)), np.sqrt(np.abs(np.asarray(x))) > 0.5)
 
 
 def _compiled_vertex(scene_file: str) -> str:

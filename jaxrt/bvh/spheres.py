@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from jaxrt.vecmath import component_any, dot, normalize
+from jaxrt.vecmath import component_any, dot, first_minimum, normalize
 
 __all__ = ["Spheres", "WithSpheres", "spheres", "sphere_query", "sphere_hit_point"]
 
@@ -109,10 +109,7 @@ def sphere_query(sph: Spheres, origins, directions, t_min, t_max, any_hit: bool)
     # makes each reduction a library call that splits the fusion around it).
     if any_hit:
         return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
-    t, k = dist[0], jnp.zeros(dist.shape[1], jnp.int32)
-    for s in range(1, dist.shape[0]):
-        closer = dist[s] < t  # strict: the first of equal distances wins, as argmin
-        t, k = jnp.where(closer, dist[s], t), jnp.where(closer, s, k)
+    t, k = first_minimum(dist)
     found = t < jnp.inf
     return t, jnp.where(found, sph.first_prim + k, -1)
 

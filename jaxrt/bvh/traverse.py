@@ -364,9 +364,8 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
         out = run(bvh, origins, directions, t_min, t_max)
         # A hit feeds many gathers (vertices, normals, material, emission) and a
         # shadow ray's answer several products; without the barrier XLA copies the
-        # sphere or triangle-list tests (elementwise, so fusible) into each.  (The
-        # interval goes along as the float materialize's predicate reads.)
-        return materialize((out, t_max))[0]
+        # sphere or triangle-list tests (elementwise, so fusible) into each.
+        return materialize(out)
     return _over_devices(run, bvh, origins, directions, t_min, t_max)
 
 

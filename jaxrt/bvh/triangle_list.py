@@ -35,7 +35,7 @@ from jax import lax
 
 from jaxrt.bvh.triangle import edge_functions, intersect_triangles, permuted_triangles, shear_ray
 from jaxrt.fusion import materialize
-from jaxrt.vecmath import component_any
+from jaxrt.vecmath import component_any, first_minimum
 
 __all__ = ["TriangleList", "triangle_list", "list_query", "MAX_TRIANGLES", "CHUNK_RAYS"]
 
@@ -109,18 +109,13 @@ def _chunk_query(tl: TriangleList, origins, directions, t_min, t_max, any_hit: b
     # shadow rays took half the time.
     ray, t_min, t_max = materialize((ray, t_min, t_max))
     dist = _distances(tl, ray, t_min, t_max)
-    # The nearest triangle by a pass over the triangles in order, not a reduction:
-    # XLA:CPU's variadic (value, index) reduce was 15 % of a Cornell-box render, and
-    # elementwise selects fuse with the distances.
+    # Any hit and the nearest triangle without reductions (jaxrt.vecmath says why).
     if any_hit:
         return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
     # The distances as one buffer: XLA computes t and prim in separate loops, which
     # would each redo every test.
     dist = materialize(dist)
-    t, prim = dist[0], jnp.zeros(dist.shape[1], jnp.int32)
-    for k in range(1, dist.shape[0]):
-        closer = dist[k] < t  # strict: the first of equal minima wins, as argmin
-        t, prim = jnp.where(closer, dist[k], t), jnp.where(closer, k, prim)
+    t, prim = first_minimum(dist)
     # Once, as buffers: t and prim feed several fusions, each of which would redo the
     # pass over the triangles.
     t, prim = materialize((t, prim))

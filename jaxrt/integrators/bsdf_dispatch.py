@@ -36,15 +36,18 @@ def _params(scene: Scene, kind: str, material: jax.Array, uv: jax.Array) -> dict
 
 
 def _select(spec: SceneSpec, kind_of_row: jax.Array, per_kind: dict):
-    """Combine per-kind results (pytrees of (n, ...) arrays) by each row's kind."""
+    """Combine per-kind results (pytrees of (n, ...) arrays, each materialised) by each
+    row's kind; the selection is materialised too, unless there was nothing to select."""
     kinds = [k for k in spec.material_kinds if k in per_kind]
     out = per_kind[kinds[0]]
+    if len(kinds) == 1:
+        return out
     for k in kinds[1:]:
         mask = kind_of_row == spec.material_kinds.index(k)
         out = jax.tree_util.tree_map(
             lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), b, a), out, per_kind[k]
         )
-    return out
+    return materialize(out)
 
 
 def check_supported(spec: SceneSpec) -> None:
@@ -63,7 +66,7 @@ def eval_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, wo) -> tuple[jax.
         with jax.named_scope(f"material.{kind}"):
             p = _params(scene, kind, material, uv)
             per_kind[kind] = materialize((BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)))
-    return materialize(_select(spec, kind_of_row, per_kind))
+    return _select(spec, kind_of_row, per_kind)
 
 
 def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u) -> BSDFSample:
@@ -73,4 +76,4 @@ def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u) -> B
     for kind in spec.material_kinds:
         with jax.named_scope(f"material.{kind}"):
             per_kind[kind] = materialize(BY_KIND[kind].sample(_params(scene, kind, material, uv), wi, u_lobe, u))
-    return materialize(_select(spec, kind_of_row, per_kind))
+    return _select(spec, kind_of_row, per_kind)

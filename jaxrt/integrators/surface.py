@@ -157,7 +157,7 @@ def triangle_point_error(v: jax.Array, p: jax.Array) -> jax.Array:
     are rounded like the hit's), bounding ``sum_i |b_i v_i|`` by ``max_i |v_i|`` per
     axis."""
     extent = component_max(component_max(jnp.abs(v - p[:, None, :])))[:, None]
-    return gamma(4) * jnp.maximum(jnp.maximum(jnp.abs(v[:, 0]), jnp.abs(v[:, 1])), jnp.abs(v[:, 2])) + _TEST_ERROR * extent
+    return gamma(4) * component_max(jnp.swapaxes(jnp.abs(v), 1, 2)) + _TEST_ERROR * extent
 
 
 def sphere_point_error(p: jax.Array, radius: jax.Array) -> jax.Array:
