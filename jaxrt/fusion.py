@@ -31,9 +31,10 @@ def materialize(values):
     pipeline strips it before fusion.)  Any pytree of arrays, boolean-only included.
     """
     # x == x is always true for an integer, and XLA folds it: the predicate reads a
-    # float (a leaf's own, or one converted from the first leaf, which XLA keeps).
+    # float (a leaf's own, its real part for the random draws' complex pairs, or one
+    # converted from the first leaf, which XLA keeps).
     leaves = jax.tree_util.tree_leaves(values)
     floats = [x for x in leaves if jnp.issubdtype(x.dtype, jnp.inexact)]
-    first = (floats[0] if floats else leaves[0]).reshape(-1)[0].astype(jnp.float32)
+    first = jnp.real((floats[0] if floats else leaves[0]).reshape(-1)[0]).astype(jnp.float32)
     keep = (first == first) | (first != first)  # always true, but not a constant
     return lax.cond(keep, lambda v: v, lambda v: jax.tree_util.tree_map(jnp.zeros_like, v), values)
