@@ -26,9 +26,11 @@ from jaxrt.testing.rays import box_grid, query_rays
 DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "meshes"
 SHARED_BUNNY = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes" / "stanford-bunny.obj"
 N_RAYS = 100_000
-# Brute force over the 69k-triangle bunny is 7e9 ray/triangle tests for 10^5 rays
-# (about 2 minutes on 2 cores); kept at full size because it is the realistic mesh.
-RAYS_PER_MESH: dict[str, int] = {}
+# Brute force over the 69k-triangle bunny is 7e9 ray/triangle tests for 10^5 rays,
+# 160 s of the suite on 2 cores.  The bunny stays (it is the realistic mesh), with
+# 2 * 10^4 rays: every ray kind of query_rays keeps thousands of rays, and the tie
+# fractions the test bounds (< 1 %) are still measured to a few tenths of a percent.
+RAYS_PER_MESH: dict[str, int] = {"bunny": 20_000}
 
 
 def _bunny_path() -> pathlib.Path:

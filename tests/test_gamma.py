@@ -4,9 +4,6 @@ a linear ramp survives encode -> decode through a file for every choice."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -47,11 +44,15 @@ def test_cli_writes_the_chosen_encoding(tmp_path):
         "materials: {m: {type: diffuse, reflectance: 0.5}}\n"
         "shapes: [{type: rectangle, material: m, emitter: {type: area, radiance: 0.25}}]\n"
     )
+    from jaxrt.cli import main
+
     values = {}
+    # In-process, so the three renders share one compiled program (a subprocess each
+    # compiled it again: 35 s of the suite); the console script itself is run as a
+    # subprocess in tests/test_cli.py.
     for transfer in ("srgb", "gamma", "linear"):
         out = tmp_path / f"{transfer}.png"
-        cmd = [sys.executable, "-m", "jaxrt.cli", "render", str(scene), "--out", str(out), "--quiet", "--transfer", transfer, "--gamma", "2.0"]
-        subprocess.run(cmd, check=True, capture_output=True)
+        assert main(["render", str(scene), "--out", str(out), "--quiet", "--transfer", transfer, "--gamma", "2.0"]) == 0
         values[transfer] = read_image(out, transfer="linear")[2, 2, 0] * 255
     # The emitter is seen directly: linear 0.25 everywhere.
     assert round(values["linear"]) == round(0.25 * 255)

@@ -328,7 +328,7 @@ def test_no_nans_at_grazing_angles_and_tiny_alpha_for_every_option():
         for leaf in jax.tree_util.tree_leaves(grads):
             if jnp.issubdtype(leaf.dtype, jnp.floating):
                 assert np.all(np.isfinite(np.asarray(leaf))), module.__name__
-        s = module.sample(params, wi, u[:, 0], u[:, 1:])
+        s = jax.jit(module.sample)(params, wi, u[:, 0], u[:, 1:])
         assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(s))
         assert np.all(np.asarray(s.pdf) >= 0) and np.all(np.asarray(s.weight) >= 0)
 
