@@ -6,6 +6,9 @@ Run:
         [--depth 1] [--top 25] [--hlo]
     python experiments/profile_vertex.py scenes/mitsuba/thinlens.xml --render 16
 
+`--scopes` adds the kernel time summed by stage: each material kind's BSDF code,
+each emitter kind's NEE, the ray queries, and the rest.
+
 `--render SPP` profiles a whole render instead (the slot-refill loop on every host
 device: vertex, film, refill with fresh camera rays), kernels summed over devices.
 
@@ -124,6 +127,34 @@ def hlo_counts(fn, args) -> None:
         print(f"| {name} | {cb.get(name, 0)} | {n} | {n / max(cb.get(name, 0), 1):.2f} |")
 
 
+_INSTRUCTION = re.compile(r"^\s*(?:ROOT )?%?([\w.\-]+) = .*? ([a-z][a-z\-]*)\((.*)$", re.M)
+_SCOPES = ("material.", "emitter.", "light.", "nee", "film", "camera")
+
+
+def scope_of(op_name: str) -> str:
+    """The stage a kernel belongs to, from its HLO op_name: the innermost of the
+    named scopes the integrator opens (``material.<kind>``, ``emitter.<kind>``), else
+    "ray query" inside the traversal's jit, else "other"."""
+    parts = op_name.split("/")
+    named = [q for q in parts if q.startswith(_SCOPES)]
+    if named:
+        return named[-1]
+    return "ray query" if "jit(_query)" in parts else "other"
+
+
+def scope_times(fn, args, totals: dict) -> dict:
+    """Kernel time summed by stage (:func:`scope_of`); container instructions
+    (conditionals, loops, calls) are left out, since their spans enclose kernels."""
+    text = fn.lower(*args).compile().as_text()
+    scopes: dict = collections.defaultdict(float)
+    for name, opcode, rest in _INSTRUCTION.findall(text):
+        if name not in totals or opcode in ("conditional", "while", "call"):
+            continue
+        m = re.search(r'op_name="([^"]+)"', rest)
+        scopes[scope_of(m.group(1) if m else "")] += totals[name]
+    return scopes
+
+
 def print_kernels(totals: dict, top: int, unit: str, per_unit_us: float) -> None:
     """The `top` kernels by total time, as a Markdown table in `unit` (microseconds
     divided by `per_unit_us`) with their share of all kernel time."""
@@ -156,6 +187,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--hlo", action="store_true")
+    ap.add_argument("--scopes", action="store_true", help="also sum kernel time by stage (material kind, emitter, ray query)")
     ap.add_argument("--render", type=int, default=0, metavar="SPP", help="profile a whole render at SPP")
     args = ap.parse_args(argv)
     if args.render:
@@ -168,6 +200,12 @@ def main(argv=None) -> int:
     print(f"{args.scene}: vertex {ms:.2f} ms per {args.lanes} lanes (median of {args.reps}), "
           f"{per_call} kernels per call, {total / reps / 1e3:.2f} ms in kernels per call")
     print_kernels(totals, args.top, "ms per call", reps * 1e3)
+    if args.scopes:
+        by_scope = scope_times(fn, fargs, totals)
+        leaf = sum(by_scope.values())
+        print("\n| stage | ms per call | share of kernel time |\n|---|---|---|")
+        for name, us in sorted(by_scope.items(), key=lambda kv: -kv[1]):
+            print(f"| {name} | {us / reps / 1e3:.3f} | {us / leaf:.1%} |")
     if args.hlo:
         hlo_counts(fn, fargs)
     return 0
