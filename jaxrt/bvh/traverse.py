@@ -268,8 +268,9 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
 
     def body(carry):
         s, out, next_ray, iterations = carry
-        for _ in range(steps_per_refill):
-            s = step(s)
+        # A loop, not unrolled: the same speed (interleaved A/B, bit-identical hits)
+        # and a third less compile time for the two queries of a path vertex.
+        s = lax.fori_loop(0, steps_per_refill, lambda _, s: step(s), s)
         free = ~active(s)
         done = free & (s["ray"] < n_rays)
         idx = jnp.where(done, s["ray"], n_rays)  # n_rays is out of range: dropped
