@@ -128,7 +128,7 @@ def hlo_counts(fn, args) -> None:
 
 
 _INSTRUCTION = re.compile(r"^\s*(?:ROOT )?%?([\w.\-]+) = .*? ([a-z][a-z\-]*)\((.*)$", re.M)
-_SCOPES = ("material.", "emitter.", "light.", "nee", "film", "camera")
+_SCOPES = ("material.", "emitter.")  # the named scopes jaxrt opens
 
 
 def scope_of(op_name: str) -> str:
@@ -142,10 +142,11 @@ def scope_of(op_name: str) -> str:
     return "ray query" if "jit(_query)" in parts else "other"
 
 
-def scope_times(fn, args, totals: dict) -> dict:
-    """Kernel time summed by stage (:func:`scope_of`); container instructions
-    (conditionals, loops, calls) are left out, since their spans enclose kernels."""
-    text = fn.lower(*args).compile().as_text()
+def scope_times(compiled_text: str, totals: dict) -> dict:
+    """Kernel time summed by stage (:func:`scope_of`) over the instructions of the
+    compiled program; containers (conditionals, loops, calls) are left out, since
+    their spans enclose kernels."""
+    text = compiled_text
     scopes: dict = collections.defaultdict(float)
     for name, opcode, rest in _INSTRUCTION.findall(text):
         if name not in totals or opcode in ("conditional", "while", "call"):
@@ -201,7 +202,7 @@ def main(argv=None) -> int:
           f"{per_call} kernels per call, {total / reps / 1e3:.2f} ms in kernels per call")
     print_kernels(totals, args.top, "ms per call", reps * 1e3)
     if args.scopes:
-        by_scope = scope_times(fn, fargs, totals)
+        by_scope = scope_times(fn.lower(*fargs).compile().as_text(), totals)
         leaf = sum(by_scope.values())
         print("\n| stage | ms per call | share of kernel time |\n|---|---|---|")
         for name, us in sorted(by_scope.items(), key=lambda kv: -kv[1]):

@@ -236,8 +236,8 @@ def test_slot_refill_schedule_equals_the_full_batch_schedule():
     # 4 slots for 80 pixels x 5 samples: a refill on almost every iteration and many
     # calls' worth of items per slot (a second, larger count compiled a fourth program
     # for 20 s and tested nothing more; jaxrt.render above runs the default count).
-    for slots in (4,):
-        film, _, counters = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, base_key(3), 0, spp, slots)
-        np.testing.assert_allclose(np.asarray(film).reshape(full.shape) / spp, full, rtol=1e-5, atol=1e-6)
-        assert int(counters["rays"]) == r.rays_traced
-        assert int(counters["rays"]) > spp * n_pix  # bounces and shadow rays were traced
+    slots = 4
+    film, _, counters = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, base_key(3), 0, spp, slots)
+    np.testing.assert_allclose(np.asarray(film).reshape(full.shape) / spp, full, rtol=1e-5, atol=1e-6)
+    assert int(counters["rays"]) == r.rays_traced
+    assert int(counters["rays"]) > spp * n_pix  # bounces and shadow rays were traced
