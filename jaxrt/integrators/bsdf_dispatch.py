@@ -1,25 +1,46 @@
 """The BSDF at a batch of hit points, whatever their materials.
 
-Each material kind the scene has (and only those: the loop is over the static spec)
-is evaluated or sampled for the whole batch under
-``jax.named_scope("material.<kind>")`` and the rows of that kind are selected.  The
-selected result is materialised (:func:`jaxrt.fusion.materialize`): a sample's
-weight, pdf and direction each feed several later stages, and XLA otherwise copies
-every kind's whole sampler into each of them (a mis-plates vertex ran its conductor
-and plastic samplers three times over, 2.4x the vertex's time).  The
-per-kind modules live in :mod:`jaxrt.bsdfs`; their conventions (local frame, delta
-lobes, failed samples, gradients) are in :mod:`jaxrt.bsdfs.bsdf_sample`.
+A scene with one material kind evaluates or samples it over the whole batch.  With
+several kinds, running every kind's code on every lane and selecting each row's
+result made the material kinds 57-59 % of a mis-plates or thinlens vertex
+(``experiments/profile_vertex.py --scopes``): each lane paid for all of them.  So
+the lanes are first ordered by kind (:func:`kind_order`, a stable counting sort),
+the ordered batch is cut into chunks of :data:`CHUNK` lanes, and each chunk runs,
+under a conditional, only the kinds it holds: one, or two where a chunk straddles
+a kind boundary.  Lanes whose path has ended are ordered last and run no material
+code.  Only the kinds the static spec lists are compiled in, each once per stage,
+under ``jax.named_scope("material.<kind>")``.
+
+Results come back in the batch's own order, as buffers
+(:func:`jaxrt.fusion.materialize`): a sample's weight, pdf and direction each feed
+several later stages, and XLA otherwise copies a kind's whole sampler into each of
+them.  Inside the chunk loop a kind's sample is materialised as well, before it is
+selected and stacked: fused into the loop's output update, plastic's sampler ran
+5x slower.  The chunk loop is a ``lax.scan`` of ``lax.cond``, so the full-batch
+schedule stays differentiable.  The per-kind modules live in :mod:`jaxrt.bsdfs`;
+their conventions (local frame, delta lobes, failed samples, gradients) are in
+:mod:`jaxrt.bsdfs.bsdf_sample`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 from jaxrt.bsdfs import BY_KIND, BSDFSample
 from jaxrt.fusion import materialize
 from jaxrt.materials import lookup_texture
 from jaxrt.scene.compile import Scene, SceneSpec
+
+# Lanes per chunk of the kind-ordered batch.  A chunk that straddles a kind boundary
+# runs both kinds, so larger chunks waste up to (kinds - 1) x CHUNK lanes of shading,
+# and each chunk costs a launch of every kernel of its kinds' code (about a
+# microsecond each on XLA:CPU).  512 of 8192 path slots rendered faster than 2048
+# on all five multi-kind scenes tried (experiments/README.md).
+CHUNK = 512
 
 
 def _params(scene: Scene, kind: str, material: jax.Array, uv: jax.Array) -> dict:
@@ -35,21 +56,6 @@ def _params(scene: Scene, kind: str, material: jax.Array, uv: jax.Array) -> dict
     return p
 
 
-def _select(spec: SceneSpec, kind_of_row: jax.Array, per_kind: dict):
-    """Combine per-kind results (pytrees of (n, ...) arrays, each materialised) by each
-    row's kind; the selection is materialised too, unless there was nothing to select."""
-    kinds = [k for k in spec.material_kinds if k in per_kind]
-    out = per_kind[kinds[0]]
-    if len(kinds) == 1:
-        return out
-    for k in kinds[1:]:
-        mask = kind_of_row == spec.material_kinds.index(k)
-        out = jax.tree_util.tree_map(
-            lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), b, a), out, per_kind[k]
-        )
-    return materialize(out)
-
-
 def check_supported(spec: SceneSpec) -> None:
     missing = [k for k in spec.material_kinds if k not in BY_KIND]
     if missing:
@@ -58,22 +64,113 @@ def check_supported(spec: SceneSpec) -> None:
         )
 
 
-def eval_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, wo) -> tuple[jax.Array, jax.Array]:
-    """``(f * |cos(wo)|, pdf)`` (n, 3), (n,) of the non-delta parts, local frame."""
-    kind_of_row = scene.materials.kind[material]
-    per_kind = {}
-    for kind in spec.material_kinds:
-        with jax.named_scope(f"material.{kind}"):
-            p = _params(scene, kind, material, uv)
-            per_kind[kind] = materialize((BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)))
-    return _select(spec, kind_of_row, per_kind)
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class KindOrder:
+    """The batch ordered by material kind, in chunks (see the module docstring).
+
+    ``perm`` (m,): the lane at each ordered position (m = n rounded up to whole
+    chunks; the padding positions read lane 0); ``position`` (n,): each lane's
+    ordered position; ``kind`` (m,): the kind index at each ordered position, or
+    the number of kinds for lanes that run no material code (ended paths, padding).
+    """
+
+    perm: jax.Array
+    position: jax.Array
+    kind: jax.Array
 
 
-def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u) -> BSDFSample:
-    """A sampled direction per row (local frame), see :class:`jaxrt.bsdfs.BSDFSample`."""
-    kind_of_row = scene.materials.kind[material]
-    per_kind = {}
-    for kind in spec.material_kinds:
-        with jax.named_scope(f"material.{kind}"):
-            per_kind[kind] = materialize(BY_KIND[kind].sample(_params(scene, kind, material, uv), wi, u_lobe, u))
-    return _select(spec, kind_of_row, per_kind)
+def _inclusive_count(flags: jax.Array) -> jax.Array:
+    # An explicit scan of slices and adds: XLA:CPU's own cumsum took 0.3 ms for
+    # 8192 lanes, this about a third of that.
+    return lax.associative_scan(jnp.add, flags.astype(jnp.int32))
+
+
+def kind_order(scene: Scene, spec: SceneSpec, material: jax.Array, shaded: jax.Array) -> KindOrder | None:
+    """Order lanes by the kind of `material` (n,), lanes not `shaded` last; None for a
+    scene of one material kind (it runs on the whole batch)."""
+    n_kinds = len(spec.material_kinds)
+    if n_kinds < 2:
+        return None
+    n = material.shape[0]
+    m = -(-n // CHUNK) * CHUNK
+    key = jnp.where(shaded, scene.materials.kind[material], n_kinds).astype(jnp.int32)
+    lane = lax.iota(jnp.int32, n)
+    position = jnp.zeros(n, jnp.int32)
+    start = jnp.int32(0)
+    earlier = jnp.zeros(n, jnp.int32)  # lanes of the kinds so far up to each lane
+    for i in range(n_kinds):
+        count = _inclusive_count(key == i)
+        position = jnp.where(key == i, start + count - 1, position)
+        start = start + count[-1]
+        earlier = earlier + count
+    # The last group's rank is the lane's index less the lanes of every other kind.
+    position = jnp.where(key == n_kinds, start + lane - earlier, position)
+    perm = jnp.zeros(m, jnp.int32).at[position].set(lane, unique_indices=True)
+    kind = jnp.full(m, n_kinds, jnp.int32).at[position].set(key, unique_indices=True)
+    return KindOrder(perm, position, kind)
+
+
+def _by_kind(spec: SceneSpec, order: KindOrder | None, run, material, *rows, barrier: bool = False):
+    """``run(kind, material, *rows)`` for each row's kind, combined in row order."""
+    kinds = spec.material_kinds
+    if order is None:
+        with jax.named_scope(f"material.{kinds[0]}"):
+            return materialize(run(kinds[0], material, *rows))
+    m = order.perm.shape[0]
+    chunks = m // CHUNK
+    ordered = jax.tree_util.tree_map(
+        lambda a: a[order.perm].reshape((chunks, CHUNK) + a.shape[1:]), (material, rows)
+    )
+    key = order.kind.reshape(chunks, CHUNK)
+    # The ordered kinds ascend, so a chunk holds kind i iff its first <= i <= its last.
+    first, last = key[:, 0], key[:, -1]
+    shapes = jax.eval_shape(lambda mat, rs: run(kinds[0], mat, *rs), *jax.tree_util.tree_map(lambda a: a[0], ordered))
+    blank = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+    def chunk(_, x):
+        key_c, (mat, rs), lo, hi = x
+        out = blank
+        for i, kind in enumerate(kinds):
+
+            def shade(out, i=i, kind=kind):
+                with jax.named_scope(f"material.{kind}"):
+                    mine = key_c == i
+                    return jax.tree_util.tree_map(
+                        lambda new, old: jnp.where(mine.reshape(mine.shape + (1,) * (new.ndim - 1)), new, old),
+                        (materialize if barrier else lambda r: r)(run(kind, mat, *rs)),
+                        out,
+                    )
+
+            out = lax.cond((lo <= i) & (i <= hi), shade, lambda out: out, out)
+        return None, out
+
+    _, results = lax.scan(chunk, None, (key, ordered, first, last))
+    return materialize(jax.tree_util.tree_map(lambda a: a.reshape((m,) + a.shape[2:])[order.position], results))
+
+
+def eval_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, wo, order: KindOrder | None = None) -> tuple[jax.Array, jax.Array]:
+    """``(f * |cos(wo)|, pdf)`` (n, 3), (n,) of the non-delta parts, local frame.
+    With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
+    unshaded get zeros."""
+    if order is None:
+        order = kind_order(scene, spec, material, jnp.ones(material.shape, bool))
+
+    def run(kind, material, uv, wi, wo):
+        p = _params(scene, kind, material, uv)
+        return BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)
+
+    return _by_kind(spec, order, run, material, uv, wi, wo)
+
+
+def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u, order: KindOrder | None = None) -> BSDFSample:
+    """A sampled direction per row (local frame), see :class:`jaxrt.bsdfs.BSDFSample`.
+    With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
+    unshaded get a failed sample (all zeros)."""
+    if order is None:
+        order = kind_order(scene, spec, material, jnp.ones(material.shape, bool))
+
+    def run(kind, material, uv, wi, u_lobe, u):
+        return BY_KIND[kind].sample(_params(scene, kind, material, uv), wi, u_lobe, u)
+
+    return _by_kind(spec, order, run, material, uv, wi, u_lobe, u, barrier=True)

@@ -32,7 +32,7 @@ from jax import lax
 from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max
 from jaxrt.fusion import materialize
-from jaxrt.integrators.bsdf_dispatch import eval_bsdf, sample_bsdf
+from jaxrt.integrators.bsdf_dispatch import eval_bsdf, kind_order, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin, triangle_point_error
 from jaxrt.lights import (
@@ -68,7 +68,7 @@ from jaxrt.vecmath import component_any, dot
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
 
 
-def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, sample, bounce, pixels, valid):
+def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, sample, bounce, pixels, valid, order=None):
     """Next event estimation at the hit points: ``(contribution (n, 3), rays (n,))``,
     the light's radiance times the BSDF, the MIS weight and visibility, over the
     sampling density (selection included)."""
@@ -196,7 +196,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
         (radiance, density, distance, direction, density_mis, light_end)
     )
     wo_local = to_local(direction, frame_n)
-    f, pdf_bsdf = eval_bsdf(scene, spec, si.material, si.uv, wi_local, wo_local)
+    f, pdf_bsdf = eval_bsdf(scene, spec, si.material, si.uv, wi_local, wo_local, order)
     density = lax.stop_gradient(density)
     density_mis = density if density_mis is None else lax.stop_gradient(density_mis)
     p_nee = pmf * density
@@ -373,13 +373,15 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     si_f = dataclasses.replace(si, ng=ng, ns=ns)
     wi_local = to_local(-d, ns)
 
-    nee, shadow = _nee(scene, spec, trace, si_f, ns, wi_local, streams, s.sample, vertex, s.pixel, go_on)
+    # The lanes by material kind, for both BSDF stages; ended paths run no BSDF.
+    order = kind_order(scene, spec, si.material, go_on)
+    nee, shadow = _nee(scene, spec, trace, si_f, ns, wi_local, streams, s.sample, vertex, s.pixel, go_on, order)
     radiance = radiance + throughput * nee
     rays = rays + jnp.sum(shadow)
 
     u_lobe = streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 1)[:, 0]
     u_dir = streams.uniforms(s.sample, vertex, Purpose.BSDF, s.pixel, 2)
-    bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir)
+    bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir, order)
     wo = to_world(bs.wo, ns)
     throughput = throughput * bs.weight
     eta_scale = s.eta_scale * jnp.where(bs.delta, bs.eta**2, 1.0)
