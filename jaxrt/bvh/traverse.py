@@ -7,12 +7,17 @@ fixed number of *slots* (a few thousand rays in flight) walk the threaded BVH
 slots whose ray finished write their result and take the next ray from the batch, so
 the vector width stays full until the batch runs dry.  All shapes are static.
 
-Per step each slot does one of two things, chosen by its own state:
+Per step each slot does up to two things, chosen by its own state:
 
+- *triangle*: test the next queued triangle of the leaf it entered;
 - *node*: test the box of the current row; on a hit of an internal node descend to
-  the next row, on a hit of a leaf queue the leaf's triangles, otherwise jump to the
-  miss link;
-- *triangle*: test the next queued triangle of the leaf it entered.
+  the next row, on a hit of a leaf queue the leaf's triangles (as the waiting leaf,
+  if triangles of another are still queued), otherwise jump to the miss link.  A
+  slot with a leaf waiting skips this until its current leaf is done.
+
+Doing both in one step (rather than one or the other) cut the refills of a query by
+10-22 % and its time to 0.79-0.98 of the one-or-the-other walk, with bit-identical
+hits (spot-point and envmap-sun, camera and random rays, one device).
 
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.
@@ -188,6 +193,8 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
             node=jnp.where(live, ints[:, 0], -1),
             tri=jnp.zeros(k, i32),
             tri_end=jnp.zeros(k, i32),
+            pend_start=jnp.zeros(k, i32),
+            pend_end=jnp.zeros(k, i32),
             t=jnp.where(live, row[:, _TMAX], -jnp.inf),
             prim=jnp.full(k, -1, i32),
             b1=jnp.zeros(k, f32),
@@ -202,11 +209,11 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         col = lambda c: jnp.stack([s[f"r{c + i}"] for i in range(3)], axis=-1)  # noqa: E731
         o, inv_d, t_min_s = col(_O), col(_INV), s[f"r{_TMIN}"]
         in_leaf = s["tri"] < s["tri_end"]
-        # Triangle work (masked off for slots in node mode).  Both tests run inside a
-        # `cond`: XLA's CPU fusion would otherwise duplicate each test into every one
-        # of its consumers (we measured the triangle test computed six times per
-        # step); a control-flow boundary makes it compute once and materialise its
-        # outputs.  The predicate also skips a test no slot needs this step.
+        # Triangle work (masked off for slots with no leaf queued).  Both tests run
+        # inside a `cond`: XLA's CPU fusion would otherwise duplicate each test into
+        # every one of its consumers (we measured the triangle test computed six times
+        # per step); a control-flow boundary makes it compute once and materialise
+        # its outputs.  The predicate also skips a test no slot needs this step.
         def triangle_test():
             tri = bvh.triangles[s["tri_base"] + jnp.minimum(s["tri"], n_tris - 1)]
             ray = ShearedRay(kz=None, origin=col(_OP), shear=col(_SHEAR))
@@ -224,14 +231,18 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         tri_i = jnp.where(in_leaf, s["tri"] + 1, s["tri"])
         tri_end = s["tri_end"]
 
-        # Node work (masked off for slots in triangle mode).
+        # Node work, in the same step: a slot walks on while its leaf's triangles are
+        # tested, until it has a second leaf waiting (`pending`).  The box test uses
+        # the distance from before this step's triangle test, which culls no less
+        # safely (it is never nearer than the true one).
         node = s["node"]
-        do_node = (~in_leaf) & (node >= 0)
+        pend_start, pend_end = s["pend_start"], s["pend_end"]
+        do_node = (node >= 0) & (pend_start >= pend_end)
 
         def box_test():
             node_row = bvh.nodes[jnp.clip(node, 0, n_rows - 1)]
             words = lax.bitcast_convert_type(node_row[:, 6:8], i32)
-            box_hit = _slab(node_row[:, 0:3], node_row[:, 3:6], o, inv_d, t_min_s, t)
+            box_hit = _slab(node_row[:, 0:3], node_row[:, 3:6], o, inv_d, t_min_s, s["t"])
             return box_hit, words[:, 0], words[:, 1]
 
         def no_box():
@@ -242,18 +253,27 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         enter = do_node & box_hit & is_leaf
         start = leaf >> LEAF_COUNT_BITS
         count = leaf & ((1 << LEAF_COUNT_BITS) - 1)
-        tri_i = jnp.where(enter, start, tri_i)
-        tri_end = jnp.where(enter, start + count, tri_end)
+        pend_start = jnp.where(enter, start, pend_start)
+        pend_end = jnp.where(enter, start + count, pend_end)
         node = jnp.where(do_node, jnp.where(box_hit & ~is_leaf, node + 1, miss), node)
+        # A finished leaf gives way to the waiting one.
+        advance = (tri_i >= tri_end) & (pend_start < pend_end)
+        tri_i = jnp.where(advance, pend_start, tri_i)
+        tri_end = jnp.where(advance, pend_end, tri_end)
+        pend_start = jnp.where(advance, pend_end, pend_start)
 
         if any_hit:
             # The first hit answers an occlusion query: stop walking.
             node = jnp.where(hit, -1, node)
             tri_end = jnp.where(hit, tri_i, tri_end)
-        return dict(s, node=node, tri=tri_i, tri_end=tri_end, t=t, prim=prim, b1=nb1, b2=nb2)
+            pend_start = jnp.where(hit, pend_end, pend_start)
+        return dict(
+            s, node=node, tri=tri_i, tri_end=tri_end, pend_start=pend_start, pend_end=pend_end,
+            t=t, prim=prim, b1=nb1, b2=nb2,
+        )
 
     def active(s):
-        return (s["node"] >= 0) | (s["tri"] < s["tri_end"])
+        return (s["node"] >= 0) | (s["tri"] < s["tri_end"]) | (s["pend_start"] < s["pend_end"])
 
     out0 = (
         jnp.full(n_rays, jnp.inf, f32),
