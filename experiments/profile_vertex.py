@@ -146,9 +146,8 @@ def scope_times(compiled_text: str, totals: dict) -> dict:
     """Kernel time summed by stage (:func:`scope_of`) over the instructions of the
     compiled program; containers (conditionals, loops, calls) are left out, since
     their spans enclose kernels."""
-    text = compiled_text
     scopes: dict = collections.defaultdict(float)
-    for name, opcode, rest in _INSTRUCTION.findall(text):
+    for name, opcode, rest in _INSTRUCTION.findall(compiled_text):
         if name not in totals or opcode in ("conditional", "while", "call"):
             continue
         m = re.search(r'op_name="([^"]+)"', rest)

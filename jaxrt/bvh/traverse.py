@@ -16,7 +16,8 @@ Per step each slot does up to two things, chosen by its own state:
   slot with a leaf waiting skips this until its current leaf is done.
 
 Doing both in one step (rather than one or the other) cut the refills of a query by
-10-22 % and its time to 0.79-0.98 of the one-or-the-other walk, with bit-identical
+10-22 % and its time to 0.79-0.98 of the one-or-the-other walk in seven of eight
+cases (1.05 in the eighth: camera shadow rays of spot-point), with bit-identical
 hits (spot-point and envmap-sun, camera and random rays, one device).
 
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;

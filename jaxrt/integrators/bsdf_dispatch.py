@@ -38,8 +38,9 @@ from jaxrt.scene.compile import Scene, SceneSpec
 # Lanes per chunk of the kind-ordered batch.  A chunk that straddles a kind boundary
 # runs both kinds, so larger chunks waste up to (kinds - 1) x CHUNK lanes of shading,
 # and each chunk costs a launch of every kernel of its kinds' code (about a
-# microsecond each on XLA:CPU).  512 of 8192 path slots rendered faster than 2048
-# on all five multi-kind scenes tried (experiments/README.md).
+# microsecond each on XLA:CPU).  Against 2048, 512 rendered thinlens clearly faster
+# and the other multi-kind scenes about the same (split between rounds); 256 matched
+# 512 (experiments/README.md).
 CHUNK = 512
 
 
@@ -111,10 +112,15 @@ def kind_order(scene: Scene, spec: SceneSpec, material: jax.Array, shaded: jax.A
     return KindOrder(perm, position, kind)
 
 
-def _by_kind(spec: SceneSpec, order: KindOrder | None, run, material, *rows, barrier: bool = False):
-    """``run(kind, material, *rows)`` for each row's kind, combined in row order."""
+def _by_kind(scene: Scene, spec: SceneSpec, order: KindOrder | None, run, material, *rows, barrier: bool = False):
+    """``run(kind, material, *rows)`` for each row's kind, combined in row order;
+    every row is shaded unless an `order` says otherwise.  `barrier` materialises each
+    kind's result inside the chunk loop (see the module docstring; the sampler needs
+    it, the evaluation's two small outputs were not measured to)."""
     kinds = spec.material_kinds
     if order is None:
+        order = kind_order(scene, spec, material, jnp.ones(material.shape, bool))
+    if order is None:  # one kind
         with jax.named_scope(f"material.{kinds[0]}"):
             return materialize(run(kinds[0], material, *rows))
     m = order.perm.shape[0]
@@ -153,24 +159,18 @@ def eval_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, wo, order: KindOr
     """``(f * |cos(wo)|, pdf)`` (n, 3), (n,) of the non-delta parts, local frame.
     With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
     unshaded get zeros."""
-    if order is None:
-        order = kind_order(scene, spec, material, jnp.ones(material.shape, bool))
-
     def run(kind, material, uv, wi, wo):
         p = _params(scene, kind, material, uv)
         return BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)
 
-    return _by_kind(spec, order, run, material, uv, wi, wo)
+    return _by_kind(scene, spec, order, run, material, uv, wi, wo)
 
 
 def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u, order: KindOrder | None = None) -> BSDFSample:
     """A sampled direction per row (local frame), see :class:`jaxrt.bsdfs.BSDFSample`.
     With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
     unshaded get a failed sample (all zeros)."""
-    if order is None:
-        order = kind_order(scene, spec, material, jnp.ones(material.shape, bool))
-
     def run(kind, material, uv, wi, u_lobe, u):
         return BY_KIND[kind].sample(_params(scene, kind, material, uv), wi, u_lobe, u)
 
-    return _by_kind(spec, order, run, material, uv, wi, u_lobe, u, barrier=True)
+    return _by_kind(scene, spec, order, run, material, uv, wi, u_lobe, u, barrier=True)
