@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import jaxrt
-from jaxrt.bvh.spheres import WithSpheres, sphere_hit_point, sphere_query, spheres
+from jaxrt.bvh.analytic import WithAnalytic
+from jaxrt.bvh.spheres import sphere_hit_point, sphere_query, spheres
 from jaxrt.bvh.traverse import brute_force_closest_hit, closest_hit, occluded
 from jaxrt.bvh.triangle_list import triangle_list
 from jaxrt.integrators.surface import offset_ray_origin, sphere_point_error
@@ -146,7 +147,7 @@ def test_closest_hit_takes_the_nearer_of_triangles_and_spheres():
     center, radius = _random_scene(4)
     tris = RNG.uniform(-4, 4, (30, 3, 3))
     o, d = _random_rays(2048, center)
-    structure = WithSpheres(triangles=triangle_list(tris), spheres=spheres(center, radius, first_prim=len(tris)))
+    structure = WithAnalytic(triangles=triangle_list(tris), spheres=spheres(center, radius, first_prim=len(tris)))
     o32, d32 = jnp.asarray(o, jnp.float32), jnp.asarray(d, jnp.float32)
     hit = closest_hit(structure, o32, d32, shard=False)
     blocked = occluded(structure, o32, d32, shard=False)

@@ -34,7 +34,7 @@ from jaxtyping import Array, Float
 
 from jaxrt.vecmath import component_any, dot, first_minimum, normalize
 
-__all__ = ["Spheres", "WithSpheres", "spheres", "sphere_query", "sphere_hit_point"]
+__all__ = ["Spheres", "spheres", "sphere_query", "sphere_hit_point"]
 
 
 @jax.tree_util.register_dataclass
@@ -50,17 +50,6 @@ class Spheres:
     center: Float[Array, "S 3"]
     radius: Float[Array, " S"]
     first_prim: int = dataclasses.field(metadata=dict(static=True))
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class WithSpheres:
-    """A triangle query structure (a :class:`~jaxrt.bvh.traverse.BVH` or a
-    :class:`~jaxrt.bvh.triangle_list.TriangleList`) plus analytic spheres; the ray
-    queries of :mod:`jaxrt.bvh.traverse` accept it wherever they accept the former."""
-
-    triangles: object
-    spheres: Spheres
 
 
 def spheres(center: np.ndarray, radius: np.ndarray, first_prim: int) -> Spheres:

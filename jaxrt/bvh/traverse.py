@@ -37,7 +37,9 @@ from jax import lax
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
 from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
-from jaxrt.bvh.spheres import WithSpheres, sphere_query
+from jaxrt.bvh.analytic import WithAnalytic
+from jaxrt.bvh.disks import disk_query
+from jaxrt.bvh.spheres import sphere_query
 from jaxrt.bvh.triangle_list import TriangleList, list_query
 from jaxrt.fusion import materialize
 
@@ -361,19 +363,26 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
     origins, directions, t_min, t_max = materialize((origins, directions, t_min, t_max))
 
     def run(b, o, d, lo, hi):
-        if isinstance(b, WithSpheres):
+        if isinstance(b, WithAnalytic):
+            shapes = [(query, x) for query, x in ((sphere_query, b.spheres), (disk_query, b.disks)) if x is not None]
             if any_hit:
-                return run(b.triangles, o, d, lo, hi) | sphere_query(b.spheres, o, d, lo, hi, True)
+                out = run(b.triangles, o, d, lo, hi)
+                for query, x in shapes:
+                    out = out | query(x, o, d, lo, hi, True)
+                return out
             hit = run(b.triangles, o, d, lo, hi)
-            # Only spheres strictly nearer than the triangle hit count: ties go to triangles.
-            t, prim = sphere_query(b.spheres, o, d, lo, jnp.minimum(hi, hit.t), False)
-            use = prim >= 0
-            return Hit(
-                t=jnp.where(use, t, hit.t),
-                prim=jnp.where(use, prim, hit.prim),
-                b1=jnp.where(use, 0.0, hit.b1),
-                b2=jnp.where(use, 0.0, hit.b2),
-            )
+            for query, x in shapes:
+                # Only shapes strictly nearer than the hit so far count: ties go to
+                # triangles, then spheres.
+                t, prim = query(x, o, d, lo, jnp.minimum(hi, hit.t), False)
+                use = prim >= 0
+                hit = Hit(
+                    t=jnp.where(use, t, hit.t),
+                    prim=jnp.where(use, prim, hit.prim),
+                    b1=jnp.where(use, 0.0, hit.b1),
+                    b2=jnp.where(use, 0.0, hit.b2),
+                )
+            return hit
         if isinstance(b, TriangleList):
             out = list_query(b, o, d, lo, hi, any_hit)
             return out if any_hit else Hit(*out)
@@ -386,7 +395,7 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
         out = run(bvh, origins, directions, t_min, t_max)
         # A hit feeds many gathers (vertices, normals, material, emission) and a
         # shadow ray's answer several products; without the barrier XLA copies the
-        # sphere or triangle-list tests (elementwise, so fusible) into each.
+        # analytic shapes' or triangle-list tests (elementwise, so fusible) into each.
         return materialize(out)
     return _over_devices(run, bvh, origins, directions, t_min, t_max)
 

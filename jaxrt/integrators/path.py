@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from jaxrt.bvh.disks import disk_area, sample_disk
 from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max
 from jaxrt.fusion import materialize
@@ -90,10 +91,22 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
     light_end = None  # (point, error bound, normal) of area-light samples
     if table.n_area:
         with jax.named_scope("emitter.area"):
-            tri = scene.geometry.vertices[index]
+            geo = scene.geometry
+            tri = geo.vertices[jnp.minimum(index, spec.n_triangles - 1)]
             pa, na, pdf_area = sample_triangle(tri, u_pt)
+            pa_error = triangle_point_error(lax.stop_gradient(tri), pa)
+            if spec.n_disks:
+                # Area slots past the triangles and spheres are analytic disks.
+                first_disk = spec.n_triangles + spec.n_spheres
+                on_disk = index >= first_disk
+                k = jnp.clip(index - first_disk, 0, spec.n_disks - 1)
+                pd, nd, pdf_d, err_d = sample_disk(geo.disk_center[k], geo.disk_axes[k], u_pt)
+                pa = jnp.where(on_disk[:, None], pd, pa)
+                na = jnp.where(on_disk[:, None], nd, na)
+                pdf_area = jnp.where(on_disk, pdf_d, pdf_area)
+                pa_error = jnp.where(on_disk[:, None], err_d, pa_error)
             pa, pdf_area = lax.stop_gradient(pa), lax.stop_gradient(pdf_area)
-            light_end = (pa, triangle_point_error(lax.stop_gradient(tri), pa), lax.stop_gradient(na))
+            light_end = (pa, lax.stop_gradient(pa_error), lax.stop_gradient(na))
             to_light = pa - si.p
             d2 = dot(to_light, to_light)
             dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
@@ -331,10 +344,15 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     le = emitted(scene, spec, si)
     if table is not None and (table.n_area or table.n_sphere):
         # (An analytic sphere is no area light of its own: its pmf below is 0, and
-        # the triangle gathered for it is any valid one, to keep the product finite.)
+        # the triangle gathered for it is any valid one, to keep the product finite.
+        # An analytic disk is: its area replaces the triangle's.)
         v = scene.geometry.vertices[jnp.minimum(si.prim, spec.n_triangles - 1)]
         cos_l = jnp.abs(dot(si.ng, d))
         area = triangle_area(v)
+        if spec.n_disks:
+            first_disk = spec.n_triangles + spec.n_spheres
+            k = jnp.clip(si.prim - first_disk, 0, spec.n_disks - 1)
+            area = jnp.where(si.prim >= first_disk, disk_area(scene.geometry.disk_axes[k]), area)
         p_nee = light_pmf_of_triangle(table, si.prim) * si.t**2 / jnp.where((cos_l > 0) & (area > 0), cos_l * area, 1.0)
         p_nee = jnp.where((cos_l > 0) & (area > 0), p_nee, 0.0)
         if table.n_sphere:

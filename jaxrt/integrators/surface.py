@@ -12,6 +12,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from jaxrt.bvh.disks import disk_surface
 from jaxrt.bvh.spheres import sphere_hit_point
 from jaxrt.bvh.traverse import Hit
 from jaxrt.scene.compile import Scene, SceneSpec
@@ -42,12 +43,13 @@ class Interaction:
 
 def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array, origin: jax.Array | None = None) -> Interaction:
     """Evaluate the hit points of rays with `direction` (n, 3).  Scenes with analytic
-    spheres need the rays' `origin` (n, 3) too: a sphere hit is ``o + t d``
-    projected onto the sphere."""
+    spheres or disks need the rays' `origin` (n, 3) too: a sphere hit is ``o + t d``
+    projected onto the sphere, a disk hit ``o + t d`` rebuilt from its disk
+    coordinates."""
     valid = hit.prim >= 0
     prim = jnp.maximum(hit.prim, 0)
     n_tri = spec.n_triangles
-    tri = jnp.minimum(prim, n_tri - 1) if spec.n_spheres else prim
+    tri = jnp.minimum(prim, n_tri - 1) if spec.n_spheres or spec.n_disks else prim
     v = scene.geometry.vertices[tri]
     b1, b2 = hit.b1[:, None], hit.b2[:, None]
     b0 = 1.0 - b1 - b2
@@ -64,14 +66,16 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array, o
         uv = b0 * t[:, 0] + b1 * t[:, 1] + b2 * t[:, 2]
     else:
         uv = jnp.concatenate([hit.b1[:, None], hit.b2[:, None]], axis=-1)
+    if (spec.n_spheres or spec.n_disks) and origin is None:
+        raise ValueError("interaction() needs the rays' origins in a scene with analytic spheres or disks")
+    geo = scene.geometry
+    first_disk = n_tri + spec.n_spheres
     if spec.n_spheres:
-        if origin is None:
-            raise ValueError("interaction() needs the rays' origins in a scene with analytic spheres")
-        geo = scene.geometry
-        on_sphere = (prim >= n_tri)[:, None]
+        in_range = (prim >= n_tri) & (prim < first_disk)
+        on_sphere = in_range[:, None]
         k = jnp.clip(prim - n_tri, 0, spec.n_spheres - 1)
         radius = geo.sphere_radius[k]
-        t_hit = jnp.where(valid & (prim >= n_tri), hit.t, 0.0)
+        t_hit = jnp.where(valid & in_range, hit.t, 0.0)
         p_s, n_s = sphere_hit_point(geo.sphere_center[k], radius, origin, direction, t_hit)
         n_s = jnp.where(geo.sphere_inward[k][:, None], -n_s, n_s)
         p = jnp.where(on_sphere, p_s, p)
@@ -81,6 +85,18 @@ def interaction(scene: Scene, spec: SceneSpec, hit: Hit, direction: jax.Array, o
         # Analytic spheres carry no UVs (textures need a mesh's); (0, 0) like a
         # triangle vertex's.
         uv = jnp.where(on_sphere, 0.0, uv)
+    if spec.n_disks:
+        on_disk = valid & (prim >= first_disk)
+        k = jnp.clip(prim - first_disk, 0, spec.n_disks - 1)
+        t_hit = jnp.where(on_disk, hit.t, 0.0)
+        p_d, n_d, uv_d, err_d = disk_surface(geo.disk_center[k], geo.disk_axes[k], geo.disk_to_local[k], origin, direction, t_hit)
+        uv_d = jnp.where(geo.disk_flip_v[k][:, None], jnp.stack([uv_d[:, 0], 1.0 - uv_d[:, 1]], axis=-1), uv_d)
+        on_disk = on_disk[:, None]
+        p = jnp.where(on_disk, p_d, p)
+        p_error = jnp.where(on_disk, err_d, p_error)
+        ng = jnp.where(on_disk, n_d, ng)
+        ns = jnp.where(on_disk, n_d, ns)
+        uv = jnp.where(on_disk, uv_d, uv)
     front = dot(ng, direction) < 0
     return Interaction(
         valid=valid,

@@ -101,11 +101,12 @@ class LightTable:
 
     - `kind`: (L,) int32 kind code of each slot (:data:`AREA`, :data:`POINT`,
       :data:`DIRECTIONAL`, :data:`SPHERE`, :data:`ENVIRONMENT`).
-    - `index`: (L,) int32 index of the light within its kind: the triangle index for
-      an area slot, the row of ``point_*`` / ``directional_*`` / ``sphere_*`` arrays
+    - `index`: (L,) int32 index of the light within its kind: the primitive index for
+      an area slot (a triangle or an analytic disk), the row of ``point_*`` / ``directional_*`` / ``sphere_*`` arrays
       otherwise.
     - `dist`: the selection distribution over slots (``dist.pmf`` (L,) sums to 1).
-    - `area_slot_of_triangle`: (N,) int32 slot of each triangle, -1 for triangles that
+    - `area_slot_of_triangle`: (N + S + K,) int32 slot of each primitive (triangle,
+      analytic sphere, analytic disk), -1 for primitives that
       are not in the table (non-emissive, zero-area, or part of a sphere light).
     - `sphere_slot_of_triangle`: (N,) int32 slot of the sphere light a triangle
       belongs to, -1 for none (None when the scene has no sphere lights).
@@ -183,21 +184,32 @@ def _triangle_areas(vertices: np.ndarray) -> np.ndarray:
 
 
 def _primitive_areas(geometry) -> np.ndarray:
-    """(N + S,) areas of the triangles, then of the analytic spheres (4 pi r^2)."""
+    """(N + S + K,) areas of the triangles, then of the analytic spheres (4 pi r^2),
+    then of the analytic disks (pi |a_u x a_v|)."""
     areas = _triangle_areas(np.asarray(geometry.vertices, np.float64))
     if getattr(geometry, "sphere_radius", None) is not None:
         r = np.asarray(geometry.sphere_radius, np.float64)
         areas = np.concatenate([areas, 4 * math.pi * r * r])
+    if getattr(geometry, "disk_axes", None) is not None:
+        axes = np.asarray(geometry.disk_axes, np.float64)
+        areas = np.concatenate([areas, math.pi * np.linalg.norm(np.cross(axes[:, 0], axes[:, 1]), axis=-1)])
     return areas
 
 
 def _scene_radius(geometry) -> float:
-    """Half the diagonal of the bounding box of the triangles and analytic spheres."""
+    """Half the diagonal of the bounding box of the triangles and analytic spheres
+    and disks."""
     flat = np.asarray(geometry.vertices, np.float64).reshape(-1, 3)
     lo, hi = flat.min(0), flat.max(0)
     if getattr(geometry, "sphere_radius", None) is not None:
         c = np.asarray(geometry.sphere_center, np.float64)
         r = np.asarray(geometry.sphere_radius, np.float64)[:, None]
+        lo, hi = np.minimum(lo, (c - r).min(0)), np.maximum(hi, (c + r).max(0))
+    if getattr(geometry, "disk_axes", None) is not None:
+        c = np.asarray(geometry.disk_center, np.float64)
+        axes = np.asarray(geometry.disk_axes, np.float64)
+        # The disk's box: its centre plus |x a_u + y a_v| <= |a_u| + |a_v| per axis.
+        r = np.abs(axes[:, 0]) + np.abs(axes[:, 1])
         lo, hi = np.minimum(lo, (c - r).min(0)), np.maximum(hi, (c + r).max(0))
     return 0.5 * float(np.linalg.norm(hi - lo))
 
@@ -304,7 +316,9 @@ def build_light_table(
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown light selection strategy {strategy!r}; expected one of {STRATEGIES}")
-    n_triangles = int(np.shape(geometry.vertices)[0])
+    # Area slots index primitives: triangles, analytic spheres (never area slots of
+    # their own: emissive spheres are sphere lights), analytic disks.
+    n_primitives = len(_primitive_areas(geometry))
     powers = light_power(emitters, geometry, scene_radius)
     kinds, indices, weights = [], [], []
     counts = {}
@@ -319,7 +333,7 @@ def build_light_table(
     index = np.concatenate(indices)
     w = np.concatenate(weights)
 
-    slot_of_triangle = np.full(n_triangles, -1, np.int32)
+    slot_of_triangle = np.full(n_primitives, -1, np.int32)
     slot_of_triangle[index[kind == AREA]] = np.flatnonzero(kind == AREA).astype(np.int32)
     sphere_slot = None
     if counts["sphere"]:
@@ -417,7 +431,8 @@ def light_pmf_of_triangle(table: LightTable, triangle: Int[ArrayLike, "..."]) ->
     **Arguments:**
 
     - `table`: the :class:`LightTable`.
-    - `triangle`: (...) int triangle indices in ``[0, N)`` (a miss's -1 gives 0).
+    - `triangle`: (...) int primitive indices in ``[0, N + S + K)`` (a miss's -1
+      gives 0).
 
     **Returns:** (...) float32 probabilities (0 for non-emissive triangles).
     """

@@ -19,7 +19,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
-from jaxrt.bvh.spheres import WithSpheres, spheres
+from jaxrt.bvh.analytic import WithAnalytic
+from jaxrt.bvh.disks import disks
+from jaxrt.bvh.spheres import spheres
 from jaxrt.bvh.traverse import BVH, bvh_from_triangles
 from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
 from jaxrt.camera import CameraParams, CameraSpec, camera_from_desc
@@ -44,6 +46,7 @@ class SceneSpec:
     integrator: str
     max_depth: int = 0  # path segments (path integrator; a static loop bound)
     n_spheres: int = 0  # analytic spheres, primitives n_triangles .. n_triangles + n_spheres - 1
+    n_disks: int = 0  # analytic disks, the primitives after the spheres
 
     @property
     def width(self) -> int:
@@ -58,13 +61,17 @@ class SceneSpec:
 @dataclasses.dataclass(frozen=True)
 class Geometry:
     """Per-primitive attributes.  Primitives are the N triangles, in input order,
-    then the S analytic spheres (primitive ``N + s``).
+    then the S analytic spheres (primitive ``N + s``), then the K analytic disks
+    (primitive ``N + S + k``).
 
     - ``vertices`` (N, 3, 3), ``normals`` (N, 3, 3) unit shading normals per vertex
       (None without any), ``uvs`` (N, 3, 2) (None without any): triangles only.
     - ``material`` (N + S,) int32.
     - ``sphere_center`` (S, 3), ``sphere_radius`` (S,), ``sphere_inward`` (S,) bool
       (normals point into the sphere): None without analytic spheres.
+    - ``disk_center`` (K, 3), ``disk_axes`` (K, 3, 3) (rows: the images of object
+      x and y, and the unit normal), ``disk_to_local`` (K, 3, 3), ``disk_flip_v``
+      (K,) bool (see :mod:`jaxrt.bvh.disks`): None without analytic disks.
     """
 
     vertices: jax.Array
@@ -74,6 +81,10 @@ class Geometry:
     sphere_center: jax.Array | None = None
     sphere_radius: jax.Array | None = None
     sphere_inward: jax.Array | None = None
+    disk_center: jax.Array | None = None
+    disk_axes: jax.Array | None = None
+    disk_to_local: jax.Array | None = None
+    disk_flip_v: jax.Array | None = None
 
 
 @jax.tree_util.register_dataclass
@@ -81,7 +92,7 @@ class Geometry:
 class Emitters:
     """Emitter parameters by kind; a field is None when the scene has no such kind.
 
-    - ``area_radiance`` (N + S, 3): per-primitive (triangle, then analytic sphere)
+    - ``area_radiance`` (N + S + K, 3): per-primitive (triangle, analytic sphere, disk)
       emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S,) bool.
     - ``point_position``, ``point_intensity`` (P, 3); with IES profiles,
       ``point_ies`` (a profile table or None per light), ``point_ies_frame``
@@ -99,7 +110,7 @@ class Emitters:
       ``tessellated``); at most one environment emitter per scene.
     - ``sphere_center`` (L, 3), ``sphere_radius`` (L,): emissive sphere shapes
       (analytic, or tessellated with every vertex on that sphere), sampled for NEE by
-      the cone of directions they subtend; ``sphere_of_triangle`` (N + S,) int32: the
+      the cone of directions they subtend; ``sphere_of_triangle`` (N + S + K,) int32: the
       sphere light a primitive (triangle or analytic sphere) belongs to, -1 for none.
     """
 
@@ -136,10 +147,10 @@ class Scene:
     """Everything a render reads, as device arrays.  ``bvh`` is the ray-query
     structure: a :class:`BVH`, or for a scene of at most
     :data:`jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles a :class:`TriangleList`
-    (see :func:`compile_scene`), wrapped with the analytic spheres in a
-    :class:`~jaxrt.bvh.spheres.WithSpheres` when the scene has any."""
+    (see :func:`compile_scene`), wrapped with the analytic spheres and disks in a
+    :class:`~jaxrt.bvh.analytic.WithAnalytic` when the scene has any."""
 
-    bvh: BVH | TriangleList | WithSpheres
+    bvh: BVH | TriangleList | WithAnalytic
     geometry: Geometry
     materials: MaterialTable
     textures: TextureAtlas | None
@@ -177,15 +188,18 @@ def compile_scene(
     if accel not in ACCELERATORS:
         raise ValueError(f"accel must be one of {ACCELERATORS}, got {accel!r}")
     start = time.perf_counter()
-    analytic = [m for m in desc.meshes if m.analytic]
+    # Primitive order: triangles, analytic spheres, analytic disks.
+    analytic_spheres = [m for m in desc.meshes if m.analytic and m.disk is None]
+    analytic_disks = [m for m in desc.meshes if m.analytic and m.disk is not None]
+    analytic = analytic_spheres + analytic_disks
     meshes = [m for m in desc.meshes if not m.analytic]
     if sum(len(m.faces) for m in meshes) == 0:
         if not analytic:
             raise SceneError("the scene has no triangles; add at least one shape", file=desc.file or None, key="shapes")
         # The triangle structures need one triangle: a degenerate one, which no ray hits.
-        c = np.asarray(analytic[0].sphere[0], float)
+        c = np.asarray(analytic[0].sphere[0] if analytic[0].disk is None else analytic[0].disk[0], float)
         meshes = [dataclasses.replace(analytic[0], vertices=c[None], faces=np.zeros((1, 3), np.int64),
-                                      normals=None, uvs=None, emitter=None, analytic=False, sphere=None,
+                                      normals=None, uvs=None, emitter=None, analytic=False, sphere=None, disk=None,
                                       name="_placeholder")]
     names = list(desc.materials)
     for m in meshes + analytic:
@@ -226,13 +240,26 @@ def compile_scene(
         bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
     sphere_fields = {}
     if analytic:
-        center = np.asarray([m.sphere[0] for m in analytic], np.float32)
-        radius = np.asarray([m.sphere[1] for m in analytic], np.float32)
-        bvh = WithSpheres(triangles=bvh, spheres=spheres(center, radius, len(tris)))
+        bvh = WithAnalytic(triangles=bvh)
+    if analytic_spheres:
+        center = np.asarray([m.sphere[0] for m in analytic_spheres], np.float32)
+        radius = np.asarray([m.sphere[1] for m in analytic_spheres], np.float32)
+        bvh = dataclasses.replace(bvh, spheres=spheres(center, radius, len(tris)))
         sphere_fields = dict(
             sphere_center=jnp.asarray(center),
             sphere_radius=jnp.asarray(radius),
-            sphere_inward=jnp.asarray([m.inward for m in analytic]),
+            sphere_inward=jnp.asarray([m.inward for m in analytic_spheres]),
+        )
+    if analytic_disks:
+        center = np.asarray([m.disk[0] for m in analytic_disks], np.float32)
+        axes = np.asarray([m.disk[1] for m in analytic_disks], np.float32)
+        to_local = np.asarray([m.disk[2] for m in analytic_disks], np.float32)
+        bvh = dataclasses.replace(bvh, disks=disks(center, to_local, len(tris) + len(analytic_spheres)))
+        sphere_fields.update(
+            disk_center=jnp.asarray(center),
+            disk_axes=jnp.asarray(axes),
+            disk_to_local=jnp.asarray(to_local),
+            disk_flip_v=jnp.asarray([bool(m.disk[3]) for m in analytic_disks]),
         )
     integrator, max_depth = _integrator_arrays(desc)
     scene = Scene(
@@ -273,7 +300,8 @@ def compile_scene(
         camera=camera_spec,
         integrator=desc.integrator.kind,
         max_depth=max_depth,
-        n_spheres=len(analytic),
+        n_spheres=len(analytic_spheres),
+        n_disks=len(analytic_disks),
     )
     if desc.integrator.kind == "path":
         check_supported(spec)
@@ -329,7 +357,7 @@ def _index_of(mesh, meshes) -> int:
 
 def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tuple[tuple[str, int], ...]]:
     """Emitter arrays; `shapes` are the meshes in primitive order (triangle meshes,
-    then analytic spheres, one primitive each)."""
+    then analytic spheres and disks, one primitive each)."""
     fields = {}
     counts = {}
     prims = lambda m: 1 if m.analytic else len(m.faces)  # noqa: E731

@@ -129,6 +129,10 @@ class MeshDesc:
     # its normals point into the sphere (flip_normals, or a mirroring transform).
     analytic: bool = False
     inward: bool = False
+    # An analytic disk (``analytic`` is True, ``sphere`` None): ``(center (3,), axes
+    # (3, 3), to_local (3, 3), flip_v)`` from :func:`jaxrt.bvh.disks.disk_frames`;
+    # ``flip_v``: its polar UVs' v is mirrored (``flip_tex_coords``).
+    disk: tuple | None = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxrt.bvh.disks import disk_frames
 from jaxrt.errors import JaxrtInputError, SceneError
 from jaxrt.scene import shapes as sh
 from jaxrt.scene.description import (
@@ -70,7 +71,7 @@ SHAPE_EXTRA_KEYS = {
     "rectangle": (),
     "cube": (),
     "sphere": ("center", "radius", "subdivisions", "analytic"),
-    "disk": ("segments",),
+    "disk": ("segments", "analytic"),
 }
 EMITTER_KEYS = {
     "point": ("type", "position", "intensity", "ies", "direction", "ies_rotation", "ies_flux"),
@@ -253,6 +254,12 @@ def _object_mesh(ctx: _Ctx, kind: str, v: Mapping, key: str, analytic: bool = Fa
         )
         return sh.sphere(center, radius, subdivisions), ""
     if kind == "disk":
+        if analytic:
+            if "segments" in v:
+                raise ctx.error(_join(key, "segments"), "an analytic disk has no segments; drop one of the two keys")
+            # Rendered as the true disk (its transform is kept); the coarse fan only
+            # carries the placement, like an analytic sphere's icosphere.
+            return sh.disk(MIN_DISK_SEGMENTS), ""
         segments = _int(
             ctx, v.get("segments", 256), _join(key, "segments"), lo=MIN_DISK_SEGMENTS, hi=MAX_DISK_SEGMENTS
         )
@@ -325,7 +332,7 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
             key=e_key,
         )
 
-    analytic = kind == "sphere" and _bool(ctx, v.get("analytic", False), _join(key, "analytic"))
+    analytic = kind in ("sphere", "disk") and _bool(ctx, v.get("analytic", False), _join(key, "analytic"))
     mesh, source = _object_mesh(ctx, kind, v, key, analytic)
     where = _join(key, "file") if kind == "mesh" else key
     label = source or f"{kind} {key}"
@@ -349,7 +356,8 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
             mesh = dataclasses.replace(mesh, normals=None)
         elif normals == "smooth" and mesh.normals is None:
             mesh = dataclasses.replace(mesh, normals=sh.smooth_vertex_normals(mesh.vertices, mesh.faces))
-    if _bool(ctx, v.get("flip_tex_coords", False), _join(key, "flip_tex_coords")) and mesh.uvs is not None:
+    flip_tex = _bool(ctx, v.get("flip_tex_coords", False), _join(key, "flip_tex_coords"))
+    if flip_tex and mesh.uvs is not None:
         mesh = dataclasses.replace(mesh, uvs=np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1))
     mesh = sh.transform_mesh(mesh, world_from_object)
     if flip:
@@ -361,7 +369,11 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
         )
     bounding = _bounding_sphere(mesh.vertices) if kind == "sphere" else None
     inward = False
-    if analytic:
+    disk = None
+    if analytic and kind == "disk":
+        center, axes, to_local = disk_frames(world_from_object, flip)
+        disk = (center, axes, to_local, flip_tex)
+    elif analytic:
         if bounding is None:
             raise ctx.error(
                 _join(key, "transform"), "an analytic sphere's transform may only scale uniformly (this one makes an ellipsoid)"
@@ -374,6 +386,7 @@ def _shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc]) -> M
     return MeshDesc(
         sphere=bounding,
         analytic=analytic,
+        disk=disk,
         inward=inward,
         name=name,
         vertices=mesh.vertices,

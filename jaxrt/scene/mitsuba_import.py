@@ -282,6 +282,10 @@ class _Converter:
             out["radius"] = self.take(obj, "radius", ("float",), 1.0, used)
             # Mitsuba's spheres are analytic, and so are jaxrt's analytic spheres.
             out["analytic"] = True
+        elif obj.type == "disk":
+            out["type"] = "disk"
+            # Mitsuba's disks are analytic too (a triangle fan's slivers make a poor BVH).
+            out["analytic"] = True
         else:
             out["type"] = obj.type
         if obj.type != "obj":
