@@ -175,10 +175,17 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
     n_rows = bvh.nodes.shape[0]
     f32, i32 = jnp.float32, jnp.int32
     rays = _pack_rays(bvh, origins, directions, t_min, t_max)
-    # Only rays with a non-empty interval enter the slots, in batch order.  A batch
-    # from a path tracer is mostly finished paths late in a render; loading each into
-    # a slot would cost it a whole refill period of steps for nothing.
-    wanted = rays[:, _TMAX] >= rays[:, _TMIN]
+    # Only rays with a non-empty interval that enter the scene's box take a slot, in
+    # batch order.  A batch from a path tracer is mostly finished paths late in a
+    # render, and in a scene whose mesh is small beside its analytic shapes (the cow
+    # on envmap-sun's analytic floor) most rays miss the mesh's box: loading each
+    # into a slot would cost it a whole refill period of steps for nothing.  (Row 0
+    # is the root of the first octant's ordering; every ordering's root box is the
+    # scene's.)
+    root = bvh.nodes[0]
+    wanted = (rays[:, _TMAX] >= rays[:, _TMIN]) & _slab(
+        root[None, 0:3], root[None, 3:6], rays[:, _O : _O + 3], rays[:, _INV : _INV + 3], rays[:, _TMIN], rays[:, _TMAX]
+    )
     n_live = jnp.sum(wanted.astype(i32))
     position = jnp.cumsum(wanted.astype(i32)) - 1
     queue = jnp.zeros(n_rays, i32).at[jnp.where(wanted, position, n_rays)].set(
