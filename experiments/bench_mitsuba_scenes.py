@@ -12,9 +12,12 @@ reference (scenes/mitsuba/references/, high spp), relMSE = mean of (x - ref)^2 /
 
 - relMSE ratio at equal spp (jaxrt / Mitsuba; goal <= 1.1: as good per sample), of
   the means over seeds and of the medians (the JSON keeps every seed's relMSE);
-- render time of each (warm: Mitsuba's JIT by an untimed render at the same spp,
-  jaxrt's XLA compile by a 1-spp render, and jaxrt's compile time is listed
-  separately);
+- render time of each: the fastest of `--timings` renders (the seeds' renders and
+  more), Mitsuba's and jaxrt's taken in turn, so that both see the same machine
+  (this machine is shared: a renderer's time moved by up to 1.5x between runs, and
+  timing one renderer's renders after the other's put that drift into the ratio).
+  Warm: Mitsuba's JIT by an untimed render at the same spp, jaxrt's XLA compile by a
+  1-spp render, and jaxrt's compile time is listed separately;
 - time to equal error: relMSE falls as 1/spp for both, so the time either needs to
   reach a given relMSE is proportional to time x relMSE, and the ratio of those
   products is jaxrt's time over Mitsuba's at equal error (goal this round <= 3).
@@ -98,7 +101,10 @@ def expected_relmse(mi, ms, jaxrt, xml, params, ref, spp, total_spp):
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--spp", type=int, default=64)
-    parser.add_argument("--repeats", type=int, default=2, help="seeds per renderer (relMSE and time are averaged)")
+    parser.add_argument("--repeats", type=int, default=2, help="seeds per renderer (relMSE is averaged)")
+    parser.add_argument(
+        "--timings", type=int, default=5, help="timed renders per renderer, in turn with the other's; the fastest counts"
+    )
     parser.add_argument("--only", nargs="*")
     parser.add_argument(
         "--variance-spp", type=int, default=0, help="also estimate each renderer's per-sample variance from this many samples"
@@ -115,7 +121,10 @@ def main() -> int:
     index = json.loads((SCENES / "references" / "index.json").read_text())
     names = args.only or sorted(k for k in index if not k.startswith("_"))
     rows = []
-    print(f"jaxrt {jaxrt.__version__} vs Mitsuba {mi.__version__} llvm_ad_rgb, {args.spp} spp, {args.repeats} seeds each\n")
+    print(
+        f"jaxrt {jaxrt.__version__} vs Mitsuba {mi.__version__} llvm_ad_rgb, {args.spp} spp, {args.repeats} seeds each, "
+        f"time: the fastest of {max(args.repeats, args.timings)} renders each, taken in turn\n"
+    )
     print("| scene | relMSE jaxrt | relMSE Mitsuba | ratio at equal spp | ratio of medians | jaxrt s | Mitsuba s | jaxrt compile s | time to equal error |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name in names:
@@ -126,29 +135,36 @@ def main() -> int:
         ms = mi.load_file(xml, **{k: str(v) for k, v in params.items()})
         # JIT warm-up at the timed spp: Dr.Jit bakes the sample count into the kernel,
         # so a 1-spp warm-up left the first timed render compiling (up to 0.9 s on
-        # scenes that then render in 0.07 s).
+        # scenes that then render in 0.07 s).  And at two seeds: the first call bakes
+        # the seed in too, and the second, seeing it change, compiles the kernel
+        # again with the seed as a variable (cornell-box: 1.03 s for that render,
+        # 0.49 s for every later one).  Timing the two seeds right after a one-seed
+        # warm-up, as this script did until 2026-12-17, put that compile into
+        # Mitsuba's time.
+        mi.render(ms, spp=args.spp, seed=998)
         mi.render(ms, spp=args.spp, seed=999)
-        m_err, m_time = [], []
-        for s in range(args.repeats):
+        js = jaxrt.load_scene(xml, spp=args.spp, overrides={f"${k}": v for k, v in params.items()})
+        warm = jaxrt.render(js, spp=1, seed=999, progress=False)
+        m_err, m_time, j_err, j_time = [], [], [], []
+        # Seeds 0 .. repeats-1 are scored; renders past them are timed only.
+        for s in range(max(args.repeats, args.timings)):
             t = time.perf_counter()
             img = np.asarray(mi.render(ms, spp=args.spp, seed=s))
             m_time.append(time.perf_counter() - t)
-            m_err.append(rel_mse(img, ref))
-
-        js = jaxrt.load_scene(xml, spp=args.spp, overrides={f"${k}": v for k, v in params.items()})
-        warm = jaxrt.render(js, spp=1, seed=999, progress=False)
-        j_err, j_time = [], []
-        for s in range(args.repeats):
             r = jaxrt.render(js, seed=s, progress=False)
             j_time.append(r.render_seconds)
-            j_err.append(rel_mse(r.image, ref))
+            if s < args.repeats:
+                m_err.append(rel_mse(img, ref))
+                j_err.append(rel_mse(r.image, ref))
         row = {
             "scene": name,
             "spp": args.spp,
             "jaxrt_relmse": float(np.mean(j_err)),
             "mitsuba_relmse": float(np.mean(m_err)),
-            "jaxrt_seconds": float(np.mean(j_time)),
-            "mitsuba_seconds": float(np.mean(m_time)),
+            "jaxrt_seconds": float(np.min(j_time)),
+            "mitsuba_seconds": float(np.min(m_time)),
+            "jaxrt_seconds_all": [float(t) for t in j_time],
+            "mitsuba_seconds_all": [float(t) for t in m_time],
             "jaxrt_compile_seconds": warm.compile_seconds,
             # Per seed: some scenes' errors are heavy-tailed (a few fireflies decide the
             # mean), and the medians show whether one seed carries a mean ratio.
@@ -183,6 +199,13 @@ def main() -> int:
     if rows:
         geo = float(np.exp(np.mean([np.log(r["time_to_equal_error_ratio"]) for r in rows])))
         print(f"\ngeometric mean of time to equal error: {geo:.2f}x Mitsuba")
+        fair = [r for r in rows if r["scene"] not in OFFSET]
+        if fair and len(fair) < len(rows):
+            geo = float(np.exp(np.mean([np.log(r["time_to_equal_error_ratio"]) for r in fair])))
+            print(
+                f"without {', '.join(sorted(OFFSET))} (which Mitsuba's fixed ray offsets render wrongly): "
+                f"{geo:.2f}x Mitsuba over {len(fair)} scenes"
+            )
     out = ROOT / "experiments" / "out"
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench_mitsuba_scenes.json").write_text(json.dumps(rows, indent=2))
