@@ -135,12 +135,15 @@ def main() -> int:
         ms = mi.load_file(xml, **{k: str(v) for k, v in params.items()})
         # JIT warm-up at the timed spp: Dr.Jit bakes the sample count into the kernel,
         # so a 1-spp warm-up left the first timed render compiling (up to 0.9 s on
-        # scenes that then render in 0.07 s).  And at two seeds: the first call bakes
-        # the seed in too, and the second, seeing it change, compiles the kernel
-        # again with the seed as a variable (cornell-box: 1.03 s for that render,
-        # 0.49 s for every later one).  Timing the two seeds right after a one-seed
-        # warm-up, as this script did until 2026-12-17, put that compile into
-        # Mitsuba's time.
+        # scenes that then render in 0.07 s).  And at two seeds, because the first
+        # render at a new seed was still slow: after a one-seed warm-up, cornell-box's
+        # next render took 1.03 s and every later one 0.49 s, in the session's first
+        # Mitsuba run (in later runs, with Dr.Jit's kernel cache on disk, the first
+        # few took 0.57-0.59 s).  We have not pinned down the cause (a kernel
+        # recompiled when the seed changes is the likely one); the fastest of the
+        # timed renders below is robust to it either way.  Until 2026-12-17 this
+        # script timed two seeds right after a one-seed warm-up and averaged them,
+        # which put that cost into Mitsuba's time.
         mi.render(ms, spp=args.spp, seed=998)
         mi.render(ms, spp=args.spp, seed=999)
         js = jaxrt.load_scene(xml, spp=args.spp, overrides={f"${k}": v for k, v in params.items()})
