@@ -13,8 +13,11 @@ from __future__ import annotations
 import dataclasses
 
 import jax
+import jax.numpy as jnp
 
-__all__ = ["WithAnalytic"]
+from jaxrt.vecmath import component_any, first_minimum
+
+__all__ = ["WithAnalytic", "nearest_shape"]
 
 
 @jax.tree_util.register_dataclass
@@ -29,3 +32,15 @@ class WithAnalytic:
     triangles: object
     spheres: object = None
     disks: object = None
+
+
+def nearest_shape(dist: jax.Array, first_prim: int, any_hit: bool):
+    """From (K, n) distances of each ray's hit with each of K shapes (inf for none):
+    the nearest ``(t, prim)`` ((n,) each; inf and -1 on a miss; ties to the lower
+    index), or with `any_hit` whether any shape is hit.  Over the few shapes one by
+    one, not as reductions (see :mod:`jaxrt.vecmath`: XLA:CPU makes each reduction
+    a library call that splits the fusion around it)."""
+    if any_hit:
+        return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
+    t, k = first_minimum(dist)
+    return t, jnp.where(t < jnp.inf, first_prim + k, -1)

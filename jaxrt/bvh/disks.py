@@ -37,7 +37,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from jaxrt.vecmath import component_any, dot, first_minimum
+from jaxrt.bvh.analytic import nearest_shape
+from jaxrt.vecmath import dot
 
 __all__ = ["Disks", "disks", "disk_frames", "disk_query", "disk_surface", "disk_area", "sample_disk"]
 
@@ -121,12 +122,7 @@ def disk_query(dsk: Disks, origins, directions, t_min, t_max, any_hit: bool):
     """Closest disk hit ``(t, prim)`` ((n,) each; inf and -1 on a miss) or, with
     `any_hit`, whether any disk is hit, for rays (n, 3) with ``t_min <= t < t_max``
     ((n,) each).  Directions need not be unit length; a zero one hits nothing."""
-    dist = _distances(dsk, origins, directions, t_min, t_max)
-    if any_hit:
-        return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
-    t, k = first_minimum(dist)
-    found = t < jnp.inf
-    return t, jnp.where(found, dsk.first_prim + k, -1)
+    return nearest_shape(_distances(dsk, origins, directions, t_min, t_max), dsk.first_prim, any_hit)
 
 
 def _point_error(center, xu, yv, axes):

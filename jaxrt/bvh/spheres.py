@@ -32,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from jaxrt.vecmath import component_any, dot, first_minimum, normalize
+from jaxrt.bvh.analytic import nearest_shape
+from jaxrt.vecmath import dot, normalize
 
 __all__ = ["Spheres", "spheres", "sphere_query", "sphere_hit_point"]
 
@@ -93,14 +94,7 @@ def sphere_query(sph: Spheres, origins, directions, t_min, t_max, any_hit: bool)
     `any_hit`, whether any sphere is hit, for rays (n, 3) with ``t_min <= t <
     t_max`` ((n,) each).  Directions need not be unit length; a zero one hits
     nothing."""
-    dist = _distances(sph, origins, directions, t_min, t_max)
-    # Over the few spheres one by one, not as reductions (see jaxrt.vecmath: XLA:CPU
-    # makes each reduction a library call that splits the fusion around it).
-    if any_hit:
-        return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
-    t, k = first_minimum(dist)
-    found = t < jnp.inf
-    return t, jnp.where(found, sph.first_prim + k, -1)
+    return nearest_shape(_distances(sph, origins, directions, t_min, t_max), sph.first_prim, any_hit)
 
 
 def sphere_hit_point(center, radius, origins, directions, t):
