@@ -306,3 +306,20 @@ def test_analytic_disk_interaction_point_normal_side_and_polar_uvs(flip_tex_coor
     v = np.array([math.atan2(0.4, 0.3) / (2 * math.pi), 0.5, 0.75])
     v = 1 - v if flip_tex_coords else v
     np.testing.assert_allclose(np.asarray(si.uv), np.stack([[0.5, 0.6, 0.5], v], axis=1), atol=1e-6)
+
+
+def test_disk_surface_has_finite_gradients_at_the_centre():
+    """Lanes not on a disk reach disk_surface with t = 0; at the disk's centre (the
+    origin of a ray that starts there) sqrt and arctan2 have infinite derivatives,
+    which must not become NaN gradients of the ray."""
+    import jax
+
+    center, axes, to_local = disk_frames(np.eye(4), False)
+    rep = lambda a: jnp.asarray(a, jnp.float32)[None]  # noqa: E731
+
+    def loss(d):
+        p, n, uv, err = disk_surface(rep(center), rep(axes), rep(to_local), jnp.zeros((1, 3)), d, jnp.zeros(1))
+        return jnp.sum(uv) + jnp.sum(p)
+
+    g = jax.grad(loss)(jnp.asarray([[0.3, 0.2, -1.0]], jnp.float32))
+    assert np.all(np.isfinite(np.asarray(g))), g

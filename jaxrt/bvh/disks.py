@@ -153,8 +153,14 @@ def disk_surface(center, axes, to_local, origins, directions, t):
     y = o_l[1] + t * d_l[1]
     xu, yv = x[:, None] * axes[:, 0], y[:, None] * axes[:, 1]
     p = center + xu + yv
-    phi = jnp.arctan2(y, x) / (2 * math.pi)
-    uv = jnp.stack([jnp.sqrt(x * x + y * y), jnp.where(phi < 0, phi + 1.0, phi)], axis=-1)
+    # At the centre sqrt and arctan2 have infinite derivatives, which a masking
+    # `where` downstream turns into NaN gradients (lanes not on a disk arrive with
+    # t = 0, possibly at a centre): evaluate both off the centre there.
+    centre = (x == 0) & (y == 0)
+    xs, ys = jnp.where(centre, 1.0, x), jnp.where(centre, 0.0, y)
+    phi = jnp.arctan2(ys, xs) / (2 * math.pi)
+    r = jnp.where(centre, 0.0, jnp.sqrt(xs * xs + ys * ys))
+    uv = jnp.stack([r, jnp.where(phi < 0, phi + 1.0, phi)], axis=-1)
     return p, axes[:, 2], uv, _point_error(center, xu, yv, axes)
 
 

@@ -108,8 +108,8 @@ class LightTable:
     - `area_slot_of_triangle`: (N + S + K,) int32 slot of each primitive (triangle,
       analytic sphere, analytic disk), -1 for primitives that
       are not in the table (non-emissive, zero-area, or part of a sphere light).
-    - `sphere_slot_of_triangle`: (N,) int32 slot of the sphere light a triangle
-      belongs to, -1 for none (None when the scene has no sphere lights).
+    - `sphere_slot_of_triangle`: (N + S + K,) int32 slot of the sphere light a
+      primitive belongs to, -1 for none (None when the scene has no sphere lights).
     - `n_area`, `n_point`, `n_directional`, `n_sphere`, `n_environment` (0 or 1):
       static slot counts per kind; slots are ordered area, point, directional,
       sphere, environment, so a kind's slots are a contiguous range (the

@@ -93,7 +93,7 @@ class Emitters:
     """Emitter parameters by kind; a field is None when the scene has no such kind.
 
     - ``area_radiance`` (N + S + K, 3): per-primitive (triangle, analytic sphere, disk)
-      emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S,) bool.
+      emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S + K,) bool.
     - ``point_position``, ``point_intensity`` (P, 3); with IES profiles,
       ``point_ies`` (a profile table or None per light), ``point_ies_frame``
       (P, 3, 3) rows x, y, z of each light's space, and ``point_flux_factor`` (P,)
@@ -111,7 +111,7 @@ class Emitters:
     - ``sphere_center`` (L, 3), ``sphere_radius`` (L,): emissive sphere shapes
       (analytic, or tessellated with every vertex on that sphere), sampled for NEE by
       the cone of directions they subtend; ``sphere_of_triangle`` (N + S + K,) int32: the
-      sphere light a primitive (triangle or analytic sphere) belongs to, -1 for none.
+      sphere light a primitive (triangle, analytic sphere or disk) belongs to, -1 for none.
     """
 
     area_radiance: jax.Array | None = None
