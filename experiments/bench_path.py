@@ -113,15 +113,20 @@ def main():
     ref = np.asarray(mi.render(scene, spp=args.ref_spp, seed=1000))
     ref_s = time.perf_counter() - t0
     print(f"reference: Mitsuba {args.ref_spp} spp in {ref_s:.1f} s", flush=True)
-    mi.render(scene, spp=args.spp, seed=1)  # warm up (Mitsuba compiles kernels on first use)
+    # Warm up at two seeds (Mitsuba compiles kernels on first use, and its first
+    # render at a second seed was slow again: see bench_mitsuba_scenes.py), then the
+    # fastest of five renders; the first three are scored.
+    mi.render(scene, spp=args.spp, seed=998)
+    mi.render(scene, spp=args.spp, seed=999)
     m_times, m_err = [], []
-    for seed in range(3):
+    for seed in range(5):
         t0 = time.perf_counter()
         img = mi.render(scene, spp=args.spp, seed=seed + 1)
         dr.eval(img)
         img = np.asarray(img)
         m_times.append(time.perf_counter() - t0)
-        m_err.append(rel_mse(img, ref))
+        if seed < 3:
+            m_err.append(rel_mse(img, ref))
     m_time, m_rel = min(m_times), float(np.mean(m_err))
 
     sys.path.insert(0, str(ROOT))
