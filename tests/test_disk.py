@@ -90,6 +90,43 @@ def test_emitting_disk_casts_the_analytic_on_axis_irradiance(analytic):
     assert np.all(np.abs(mean - a * e / math.pi) <= 4.5 * se + 2e-3 * a * e / math.pi), (mean, a * e / math.pi, se)
 
 
+def test_analytic_disk_and_triangle_lights_together():
+    """Both area samplers in one scene: a red analytic disk light (radius 0.5) under
+    the receiver at distance 1, and behind it a green fan-disk light (radius 1.5,
+    triangles) at distance 1.5.  The analytic disk hides the cone up to radius 0.75
+    of the fan disk, so the receiver sees red E = pi L r^2 / (r^2 + d^2) and green
+    from the annulus, E = pi L (sin^2 of its outer minus its inner angle)."""
+    a, le_red, le_green = 0.5, 2.0, 3.0
+    scene = {
+        "camera": {"fov": 2, "look_at": {"origin": [0, 0, 0.5], "target": [0, 0, 1], "up": [0, 1, 0]}},
+        "film": {"width": 8, "height": 8},
+        "integrator": {"type": "path", "max_depth": 2},
+        "materials": {"m": {"type": "diffuse", "reflectance": a}},
+        "shapes": [
+            {"type": "disk", "analytic": True, "material": "m", "emitter": {"type": "area", "radiance": [le_red, 0, 0]},
+             "transform": [{"scale": 0.5}]},
+            {"type": "disk", "material": "m", "emitter": {"type": "area", "radiance": [0, le_green, 0]},
+             "transform": [{"scale": 1.5}, {"translate": [0, 0, -0.5]}]},
+            {"type": "rectangle", "material": "m",
+             "transform": [{"scale": 0.03}, {"rotate": {"axis": [1, 0, 0], "angle": 180}}, {"translate": [0, 0, 1.0]}]},
+        ],
+    }
+    loaded = jaxrt.load_scene(scene)
+    assert loaded.spec.n_disks == 1 and loaded.scene.lights.n_area_disks == 1 and loaded.scene.lights.n_area == 257
+    r = jaxrt.render(loaded, spp=64, seed=5, progress=False)
+    sin2 = lambda radius, h: radius**2 / (radius**2 + h**2)  # noqa: E731
+    expected = a / math.pi * np.array([
+        math.pi * le_red * sin2(0.5, 1.0),
+        math.pi * le_green * (sin2(1.5, 1.5) - sin2(0.75, 1.5)),
+        0.0,
+    ])
+    n = r.image.shape[0] * r.image.shape[1]
+    mean = r.image.mean(axis=(0, 1))
+    se = np.sqrt(r.variance.sum(axis=(0, 1))) / n
+    # Off axis by up to 0.04 at the receiver's corners: < 0.2 % (see above).
+    assert np.all(np.abs(mean - expected) <= 4.5 * se + 2e-3 * expected.max()), (mean, expected, se)
+
+
 # ---------------------------------------------------------------------------------
 # analytic disks
 

@@ -72,12 +72,11 @@ def disk_frames(world_from_object: np.ndarray, flip: bool) -> tuple[np.ndarray, 
     """
     m = np.asarray(world_from_object, np.float64)
     linear = m[:3, :3]
-    a_u, a_v = linear[:, 0], linear[:, 1]
-    normal = np.linalg.inv(linear).T @ np.array([0.0, 0.0, 1.0]) if abs(np.linalg.det(linear)) > 0 else np.zeros(3)
-    length = float(np.linalg.norm(normal))
-    if not length > 0 or not float(np.linalg.norm(np.cross(a_u, a_v))) > 0:
+    if not abs(np.linalg.det(linear)) > 0:
         raise ValueError("the disk's transform is singular (it flattens the disk to a line or a point)")
-    normal = normal / length * (-1.0 if flip else 1.0)
+    a_u, a_v = linear[:, 0], linear[:, 1]
+    normal = np.linalg.inv(linear).T @ np.array([0.0, 0.0, 1.0])
+    normal = normal / np.linalg.norm(normal) * (-1.0 if flip else 1.0)
     axes = np.stack([a_u, a_v, normal])
     # Columns a_u, a_v, n: its inverse's rows are the local coordinates.
     to_local = np.linalg.inv(axes.T)

@@ -92,19 +92,25 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
     if table.n_area:
         with jax.named_scope("emitter.area"):
             geo = scene.geometry
-            tri = geo.vertices[jnp.minimum(index, spec.n_triangles - 1)]
-            pa, na, pdf_area = sample_triangle(tri, u_pt)
-            pa_error = triangle_point_error(lax.stop_gradient(tri), pa)
-            if spec.n_disks:
-                # Area slots past the triangles and spheres are analytic disks.
+            # Only the samplers the scene's area lights need: triangles, and analytic
+            # disks (the area slots past the triangles and spheres).
+            on_triangles = table.n_area > table.n_area_disks
+            if on_triangles:
+                tri = geo.vertices[jnp.minimum(index, spec.n_triangles - 1)]
+                pa, na, pdf_area = sample_triangle(tri, u_pt)
+                pa_error = triangle_point_error(lax.stop_gradient(tri), pa)
+            if table.n_area_disks:
                 first_disk = spec.n_triangles + spec.n_spheres
-                on_disk = index >= first_disk
                 k = jnp.clip(index - first_disk, 0, spec.n_disks - 1)
-                pd, nd, pdf_d, err_d = sample_disk(geo.disk_center[k], geo.disk_axes[k], u_pt)
-                pa = jnp.where(on_disk[:, None], pd, pa)
-                na = jnp.where(on_disk[:, None], nd, na)
-                pdf_area = jnp.where(on_disk, pdf_d, pdf_area)
-                pa_error = jnp.where(on_disk[:, None], err_d, pa_error)
+                disk_sample = sample_disk(geo.disk_center[k], geo.disk_axes[k], u_pt)
+                if on_triangles:
+                    on_disk = index >= first_disk
+                    pa, na, pdf_area, pa_error = (
+                        jnp.where(on_disk if a.ndim == 1 else on_disk[:, None], a, b)
+                        for a, b in zip(disk_sample, (pa, na, pdf_area, pa_error))
+                    )
+                else:
+                    pa, na, pdf_area, pa_error = disk_sample
             pa, pdf_area = lax.stop_gradient(pa), lax.stop_gradient(pdf_area)
             light_end = (pa, lax.stop_gradient(pa_error), lax.stop_gradient(na))
             to_light = pa - si.p

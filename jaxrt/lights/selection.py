@@ -132,6 +132,9 @@ class LightTable:
     n_projector: int = dataclasses.field(default=0, metadata=dict(static=True))
     # How NEE samples the environment slot: "uniform", "importance" or "tessellated".
     environment_strategy: str = dataclasses.field(default="uniform", metadata=dict(static=True))
+    # Area slots on analytic disks (the rest of n_area are triangles): NEE compiles
+    # the triangle or the disk sampler only for a scene that has such lights.
+    n_area_disks: int = dataclasses.field(default=0, metadata=dict(static=True))
     # Without the spots: the distribution over the other slots and their slot numbers.
     dist_other: DiscreteDistribution | None = None
     other_slots: Int[Array, " M"] | None = None
@@ -319,6 +322,7 @@ def build_light_table(
     # Area slots index primitives: triangles, analytic spheres (never area slots of
     # their own: emissive spheres are sphere lights), analytic disks.
     n_primitives = len(_primitive_areas(geometry))
+    n_triangles = int(np.shape(geometry.vertices)[0])
     powers = light_power(emitters, geometry, scene_radius)
     kinds, indices, weights = [], [], []
     counts = {}
@@ -358,6 +362,7 @@ def build_light_table(
         dist=dist,
         area_slot_of_triangle=jnp.asarray(slot_of_triangle, jnp.int32),
         n_area=counts["area"],
+        n_area_disks=int(np.count_nonzero(index[kind == AREA] >= n_triangles)),
         n_point=counts["point"],
         n_directional=counts["directional"],
         strategy=strategy,
