@@ -150,7 +150,7 @@ def test_mitsuba_defaults(tmp_path):
     assert mapping["camera"]["near_clip"] == 1e-2 and mapping["camera"]["far_clip"] == 1e4
     assert mapping["integrator"] == {
         "type": "path", "max_depth": UNLIMITED_DEPTH, "rr_depth": 5, "mis": "power", "rr": "mitsuba",
-        "light_selection": "uniform",
+        "light_selection": "uniform_emitter",
     }
     path = write(
         tmp_path,

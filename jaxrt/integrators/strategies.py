@@ -50,7 +50,7 @@ from jaxrt.vecmath import component_max, component_sum
 
 MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
-SELECTION_MODES = ("power", "uniform")
+SELECTION_MODES = ("power", "uniform", "uniform_emitter")
 
 
 def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax.Array, this_is_nee: bool) -> jax.Array:

@@ -35,7 +35,17 @@ Selection strategies (weights before normalisation):
   A light whose estimate is 0 (black, or a zero-area triangle) is never chosen; if
   every estimate is 0 the scene emits nothing through these lights and the table
   falls back to uniform.
-- ``"uniform"``: every slot equally likely.
+- ``"uniform"``: every slot equally likely (pbrt's uniform light sampler, whose
+  lights are single triangles): a mesh emitter of many triangles is chosen in
+  proportion to its triangle count.
+- ``"uniform_emitter"``: every *emitter* equally likely, Mitsuba 3's choice: an
+  emissive shape (a mesh, rectangle, cube, disk or sphere) is one emitter, as is
+  each point, spot, projector and directional light and the environment; a shape's
+  triangles share its probability in proportion to their areas (Mitsuba samples a
+  mesh's triangles by area).  A shape whose radiance is black everywhere gets no
+  slot, so it does not count as an emitter (Mitsuba counts it, and wastes its
+  share).  Emitters built without ``area_emitter`` count every emissive primitive
+  as its own emitter.
 
 The table is a snapshot of emitter values at build time: an optimisation that
 changes emission keeps an unbiased (if less efficient) table until it is rebuilt, as
@@ -89,7 +99,7 @@ LIGHT_KIND_NAMES = ("area", "point", "directional", "environment", "sphere", "sp
 _SLOT_ORDER = ("area", "point", "spot", "projector", "directional", "sphere", "environment")
 
 REC709_LUMINANCE = (0.2126, 0.7152, 0.0722)
-STRATEGIES = ("power", "uniform")
+STRATEGIES = ("power", "uniform", "uniform_emitter")
 
 
 @jax.tree_util.register_dataclass
@@ -293,10 +303,26 @@ def light_power(emitters, geometry, scene_radius: float | None = None) -> dict[s
     return out
 
 
+def _per_emitter_weights(emitters, geometry, kind: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Selection weights of ``uniform_emitter``: 1 per emitter, an emissive shape's
+    1 split over its area slots by area (see the module docstring)."""
+    w = np.ones(len(kind))
+    area = np.flatnonzero(kind == AREA)
+    if area.size:
+        prim = index[area]
+        owner = getattr(emitters, "area_emitter", None)
+        # Without shape ids every primitive is its own emitter (weight 1 each).
+        owner = prim if owner is None else np.asarray(owner)[prim]
+        areas = _primitive_areas(geometry)[prim]
+        shape = np.unique(owner, return_inverse=True)[1]
+        w[area] = areas / np.bincount(shape, weights=areas)[shape]
+    return w
+
+
 def build_light_table(
     emitters,
     geometry,
-    strategy: Literal["power", "uniform"] = "power",
+    strategy: Literal["power", "uniform", "uniform_emitter"] = "power",
     *,
     scene_radius: float | None = None,
     environment_strategy: str = "uniform",
@@ -307,7 +333,9 @@ def build_light_table(
 
     - `emitters`: the compiled scene's ``Emitters`` (``scene.emitters``).
     - `geometry`: the compiled scene's ``Geometry`` (``scene.geometry``).
-    - `strategy`: ``"power"`` (proportional to estimated power) or ``"uniform"``.
+    - `strategy`: ``"power"`` (proportional to estimated power), ``"uniform"`` (every
+      slot alike) or ``"uniform_emitter"`` (every emitter alike, a shape's triangles
+      by area).
     - `scene_radius`: override of the bounding-sphere radius used for directional
       lights' power.
 
@@ -350,6 +378,8 @@ def build_light_table(
     if kind.size:
         if strategy == "uniform" or not w.sum() > 0:
             w = np.ones_like(w)
+        elif strategy == "uniform_emitter":
+            w = _per_emitter_weights(emitters, geometry, kind, index)
         dist = build_discrete(w)
         if counts["spot"]:
             others = np.flatnonzero(kind != SPOT)

@@ -93,7 +93,9 @@ class Emitters:
     """Emitter parameters by kind; a field is None when the scene has no such kind.
 
     - ``area_radiance`` (N + S + K, 3): per-primitive (triangle, analytic sphere, disk)
-      emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S + K,) bool.
+      emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S + K,) bool,
+      ``area_emitter`` (N + S + K,) int32: the emissive shape a primitive belongs to
+      (an index among the scene's emissive shapes), -1 for non-emitters.
     - ``point_position``, ``point_intensity`` (P, 3); with IES profiles,
       ``point_ies`` (a profile table or None per light), ``point_ies_frame``
       (P, 3, 3) rows x, y, z of each light's space, and ``point_flux_factor`` (P,)
@@ -116,6 +118,7 @@ class Emitters:
 
     area_radiance: jax.Array | None = None
     area_two_sided: jax.Array | None = None
+    area_emitter: jax.Array | None = None
     point_position: jax.Array | None = None
     point_intensity: jax.Array | None = None
     point_ies: tuple | None = None  # per point light: a jaxrt.lights.ies.IESTable or None
@@ -374,6 +377,11 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         )
         fields["area_radiance"] = jnp.asarray(radiance, jnp.float32)
         fields["area_two_sided"] = jnp.asarray(two_sided)
+        # Which emissive shape each primitive belongs to: selection that treats a
+        # shape as one emitter (light_selection: uniform_emitter) needs it.
+        fields["area_emitter"] = jnp.asarray(
+            np.concatenate([np.full(prims(m), _index_of(m, emissive)) for m in shapes]), jnp.int32
+        )
         counts["area"] = len(emissive)
         sphere_lights = [m for m in emissive if m.sphere is not None]
         if sphere_lights:

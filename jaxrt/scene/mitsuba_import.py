@@ -511,10 +511,11 @@ class _Converter:
 
     def integrator(self, obj: PluginObject | None) -> dict:
         # Mitsuba's estimator: power-heuristic MIS, its Russian roulette, and emitters
-        # chosen uniformly for next-event estimation.
+        # chosen uniformly for next-event estimation (a shape is one emitter, its
+        # triangles sampled by area).
         out = {
             "type": "path", "max_depth": UNLIMITED_DEPTH, "rr_depth": 5, "mis": "power", "rr": "mitsuba",
-            "light_selection": "uniform",
+            "light_selection": "uniform_emitter",
         }
         if obj is None:
             return out
