@@ -20,6 +20,16 @@ Doing both in one step (rather than one or the other) cut the refills of a query
 cases (1.05 in the eighth: camera shadow rays of spot-point), with bit-identical
 hits (spot-point and envmap-sun, camera and random rays, one device).
 
+When the batch runs dry, slots finish one by one while a step of k slots costs
+about the same however few still walk: on the queries of real path vertices
+(envmap-sun, spot-point) only 8-53 % of slot-steps were walking.  So once no ray is
+queued and the walking rays fit into fewer slots, they move (in order, with all
+their state) into a narrower set of slots and walk on there
+(:data:`DEFAULT_TAIL_SLOTS`).  The answers are bit-identical; those queries took
+0.5-0.93 of the time (one device, interleaved; 2026-12-17).  The price is a second
+copy of the step in the program: the two queries compiled in about 1.5x the time
+(+1 to +8 s on envmap-sun's BVH, three alternating processes on a loaded machine).
+
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.
 """
@@ -45,6 +55,8 @@ from jaxrt.fusion import materialize
 
 DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8
+# Slot counts of the walk's tail phases, falling (see `_traverse`); () turns them off.
+DEFAULT_TAIL_SLOTS = (128,)
 
 # Slab tests in float32 can reject a box a ray grazes; widening the far distance by
 # a factor 1 + 2 * gamma(3) makes the test conservative (Ize 2013, "Robust BVH Ray Traversal").
@@ -167,10 +179,12 @@ def _pack_rays(bvh, origins, directions, t_min, t_max):
     )
 
 
-@functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill"))
-def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill):
+@functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill", "tail_slots"))
+def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill, tail_slots=None):
     n_rays = origins.shape[0]
     k = min(slots, n_rays)
+    tail_slots = DEFAULT_TAIL_SLOTS if tail_slots is None else tail_slots
+    tail_widths = sorted({w for w in tail_slots if w < k}, reverse=True)
     n_tris = bvh.triangles.shape[0] // 3
     n_rows = bvh.nodes.shape[0]
     f32, i32 = jnp.float32, jnp.int32
@@ -193,7 +207,8 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
     )
 
     def load(slot_position):
-        """Slot state for queue positions (k,); past the live rays -> an idle slot."""
+        """Slot state for queue positions (m,); past the live rays -> an idle slot."""
+        m = slot_position.shape[0]
         live = slot_position < n_live
         ray = queue[jnp.minimum(slot_position, n_rays - 1)]
         row = rays[ray]
@@ -201,14 +216,14 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         return dict(
             ray=jnp.where(live, ray, n_rays),
             node=jnp.where(live, ints[:, 0], -1),
-            tri=jnp.zeros(k, i32),
-            tri_end=jnp.zeros(k, i32),
-            pend_start=jnp.zeros(k, i32),
-            pend_end=jnp.zeros(k, i32),
+            tri=jnp.zeros(m, i32),
+            tri_end=jnp.zeros(m, i32),
+            pend_start=jnp.zeros(m, i32),
+            pend_end=jnp.zeros(m, i32),
             t=jnp.where(live, row[:, _TMAX], -jnp.inf),
-            prim=jnp.full(k, -1, i32),
-            b1=jnp.zeros(k, f32),
-            b2=jnp.zeros(k, f32),
+            prim=jnp.full(m, -1, i32),
+            b1=jnp.zeros(m, f32),
+            b2=jnp.zeros(m, f32),
             tri_base=ints[:, 1] * n_tris,
             # Structure of arrays: one contiguous (k,) array per ray constant.  Column
             # slices of a (k, 16) row would be strided reads in every fused loop.
@@ -216,6 +231,7 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         )
 
     def step(s):
+        k = s["tri"].shape[0]  # this phase's slot count
         col = lambda c: jnp.stack([s[f"r{c + i}"] for i in range(3)], axis=-1)  # noqa: E731
         o, inv_d, t_min_s = col(_O), col(_INV), s[f"r{_TMIN}"]
         in_leaf = s["tri"] < s["tri_end"]
@@ -296,22 +312,47 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         s, _, next_ray, _ = carry
         return jnp.any(active(s)) | (next_ray < n_live)
 
-    def body(carry):
-        s, out, next_ray, iterations = carry
+    def narrower_than(width):
+        # A phase ends once the batch is used up and the rays still walking fit the
+        # next phase's `width` slots.
+        def cond_phase(carry):
+            s, _, next_ray, _ = carry
+            return (next_ray < n_live) | (jnp.sum(active(s).astype(i32)) > width)
+
+        return cond_phase
+
+    def compact(s, width):
+        """The walking slots of `s`, in order, in `width` slots (the rest idle)."""
+        walking = active(s)
+        order = jnp.zeros(width, i32).at[jnp.where(walking, jnp.cumsum(walking.astype(i32)) - 1, width)].set(
+            jnp.arange(walking.shape[0], dtype=i32), mode="drop"
+        )
+        used = jnp.arange(width) < jnp.sum(walking.astype(i32))
+        idle = load(jnp.full(width, n_rays, i32))
+        return {name: jnp.where(used.reshape((-1,) + (1,) * (v.ndim - 1)), v[order], idle[name]) for name, v in s.items()}
+
+    def steps(s):
         # A loop, not unrolled: the same speed (interleaved A/B, bit-identical hits)
         # and a third less compile time for the two queries of a path vertex.
-        s = lax.fori_loop(0, steps_per_refill, lambda _, s: step(s), s)
-        free = ~active(s)
-        done = free & (s["ray"] < n_rays)
-        idx = jnp.where(done, s["ray"], n_rays)  # n_rays is out of range: dropped
+        return lax.fori_loop(0, steps_per_refill, lambda _, s: step(s), s)
+
+    def write(out, s, done):
+        """`out` with the answers of the slots `done` stored at their rays."""
+        idx = jnp.where(done & (s["ray"] < n_rays), s["ray"], n_rays)  # n_rays is out of range: dropped
         t_o, p_o, b1_o, b2_o = out
         found = s["prim"] >= 0
-        out = (
+        return (
             t_o.at[idx].set(jnp.where(found, s["t"], jnp.inf), mode="drop"),
             p_o.at[idx].set(s["prim"], mode="drop"),
             b1_o.at[idx].set(s["b1"], mode="drop"),
             b2_o.at[idx].set(s["b2"], mode="drop"),
         )
+
+    def body(carry):
+        s, out, next_ray, iterations = carry
+        s = steps(s)
+        free = ~active(s)
+        out = write(out, s, free)
         # Refill finished slots, in slot order, from the head of the batch.
         rank = jnp.cumsum(free.astype(i32)) - 1
         fresh = load(jnp.where(free, next_ray + rank, n_rays))
@@ -321,10 +362,30 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
 
     s0 = load(jnp.arange(k, dtype=i32))
     carry = (s0, out0, jnp.asarray(k, i32), jnp.asarray(0, i32))
-    _, (t, prim, b1, b2), _, iterations = lax.while_loop(cond, body, carry)
+    if not tail_widths:
+        _, (t, prim, b1, b2), _, iterations = lax.while_loop(cond, body, carry)
+    else:
+        # The tail: when the batch runs dry, slots finish one by one, and a step of k
+        # slots costs about the same however few of them still walk (lane
+        # utilisation was 0.08-0.53 on envmap-sun's and spot-point's vertex
+        # queries).  So the walking rays move into fewer slots, whose steps cost
+        # less, in phases of falling width.  No ray is queued by then: a finished
+        # slot just stops (its state no longer changes), and answers are written
+        # when a phase ends.
+        s, out, _, iterations = lax.while_loop(narrower_than(tail_widths[0]), body, carry)
+        for i, width in enumerate(tail_widths):
+            s = compact(s, width)
+            narrower = tail_widths[i + 1] if i + 1 < len(tail_widths) else 0
+            s, iterations = lax.while_loop(
+                lambda c, w=narrower: jnp.sum(active(c[0]).astype(i32)) > w,
+                lambda c: (steps(c[0]), c[1] + 1),
+                (s, iterations),
+            )
+            out = write(out, s, ~active(s))
+        t, prim, b1, b2 = out
     prim = jnp.where(prim >= 0, bvh.prim_ids[jnp.maximum(prim, 0)], -1)
-    # `iterations` (loop trips, each `steps_per_refill` steps of `k` slots) is for
-    # benchmarks: lane utilisation = steps actually needed / (iterations * steps * k).
+    # `iterations` (loop trips of `steps_per_refill` steps, over all phases) is for
+    # benchmarks.
     return t, prim, b1, b2, iterations
 
 
