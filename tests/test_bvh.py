@@ -33,6 +33,16 @@ N_RAYS = 100_000
 RAYS_PER_MESH: dict[str, int] = {"bunny": 20_000}
 
 
+def _brute_force(tris, origins, dirs, t_min=0.0, t_max=np.inf):
+    """The reference, in blocks of 256 rays x 256 triangles instead of the default
+    2048 x 256: less padding of the rays grouped by dominant axis, and temporaries
+    that stay in cache (0.6-0.85x the time, measured on these meshes and ray sets).
+    The blocks only partition the work (each ray is its own row; ties go to the
+    lowest triangle index across blocks as within one), so the hits are the default
+    blocks' bit for bit (checked on every mesh and ray set here)."""
+    return brute_force_closest_hit(tris, origins, dirs, t_min, t_max, ray_block=256, tri_block=256)
+
+
 def _bunny_path() -> pathlib.Path:
     # The bunny is bundled with the scenes; fall back to the shared data folder. A
     # missing file fails the test (no skip).
@@ -64,7 +74,7 @@ def case(request):
     origins, dirs, slices = query_rays(tris, RAYS_PER_MESH.get(request.param, N_RAYS), seed=zlib.crc32(request.param.encode()))
     bvh = bvh_from_triangles(tris, leaf_size=4)
     hit = closest_hit(bvh, jnp.asarray(origins), jnp.asarray(dirs))
-    ref = brute_force_closest_hit(tris, origins, dirs)
+    ref = _brute_force(tris, origins, dirs)
     return request.param, tris, origins, dirs, slices, bvh, hit, ref
 
 
@@ -124,17 +134,32 @@ def _pairwise_t_jit(tris, origins, dirs):
 def test_occlusion_matches_brute_force(case):
     name, tris, origins, dirs, slices, bvh, hit, ref = case
     rt = np.asarray(ref.t)
-    assert np.array_equal(np.asarray(occluded(bvh, jnp.asarray(origins), jnp.asarray(dirs))), np.isfinite(rt))
+    # Every query below is the whole ray set with a t_max array, so the three share
+    # one compiled program (a 4096-ray query was a second one per mesh); the rays
+    # past the first n keep t_max = inf and are checked against the reference too.
+    o_all, d_all = jnp.asarray(origins), jnp.asarray(dirs)
+
+    def occluded_with(t_max_head):
+        """occluded() of every ray, with t_max_head for the first rays and inf for
+        the rest, which must be occluded exactly where the reference hits."""
+        k = len(t_max_head)
+        t_max = np.full(len(origins), np.inf, np.float32)
+        t_max[:k] = t_max_head
+        occ = np.asarray(occluded(bvh, o_all, d_all, 0.0, jnp.asarray(t_max)))
+        np.testing.assert_array_equal(occ[k:], np.isfinite(rt[k:]), err_msg=name)
+        return occ[:k]
+
+    occluded_with(np.zeros(0, np.float32))  # every ray at t_max = inf
     # With t_max just below / above the closest hit the answer flips accordingly.
     n = 4096
     o, d, t_hit = origins[:n], dirs[:n], rt[:n]
     finite = np.isfinite(t_hit) & (t_hit > 1e-3)
     below = np.where(finite, np.nextafter(t_hit, -np.inf), 1.0).astype(np.float32)
-    occ = np.asarray(occluded(bvh, jnp.asarray(o), jnp.asarray(d), 0.0, jnp.asarray(below)))
-    ref_below = np.asarray(brute_force_closest_hit(tris, o, d, 0.0, below).prim) >= 0
+    occ = occluded_with(below)
+    ref_below = np.asarray(_brute_force(tris, o, d, 0.0, below).prim) >= 0
     np.testing.assert_array_equal(occ, ref_below)
     above = np.where(finite, np.nextafter(t_hit, np.inf), 1.0).astype(np.float32)
-    occ = np.asarray(occluded(bvh, jnp.asarray(o), jnp.asarray(d), 0.0, jnp.asarray(above)))
+    occ = occluded_with(above)
     assert occ[finite].all()
 
 

@@ -33,11 +33,22 @@ def _plane_scene(emitter, mis="power", env_sampling="auto", spp=16, size=12):
     }
 
 
+def _with_glossy_sphere(scene):
+    """`scene` plus a rough copper sphere (a tessellated one) on the plane, and one
+    more bounce: the scene of test_techniques_agree_in_mean_on_a_real_map."""
+    scene["materials"]["g"] = {"type": "conductor", "material": "Cu", "roughness": 0.25}
+    scene["shapes"].append({"type": "sphere", "center": [0, 0.5, 0], "radius": 0.5, "material": "g"})
+    scene["integrator"]["max_depth"] = 3
+    return scene
+
+
 @pytest.fixture(scope="module")
 def uniform_map(tmp_path_factory):
-    # EXR stores float32 exactly (RGBE would round to 8-bit mantissas).
+    # EXR stores float32 exactly (RGBE would round to 8-bit mantissas).  The studio
+    # map's size (512 x 1024): its sampling tables then have the studio map's shapes,
+    # so the test below compiles the programs the real-map test reuses.
     path = tmp_path_factory.mktemp("env") / "uniform.exr"
-    image = np.broadcast_to(np.asarray([0.5, 1.0, 2.0], np.float32), (32, 64, 3))
+    image = np.broadcast_to(np.asarray([0.5, 1.0, 2.0], np.float32), (512, 1024, 3))
     write_exr(path, np.ascontiguousarray(image))
     return path
 
@@ -45,9 +56,22 @@ def uniform_map(tmp_path_factory):
 @pytest.mark.parametrize("env_sampling", ["importance", "tessellated", "uniform"])
 def test_diffuse_plane_under_a_uniform_map_renders_albedo_times_radiance(uniform_map, env_sampling):
     """E = pi L over the upper hemisphere, so L_out = rho L for every strategy and
-    heuristic."""
+    heuristic.
+
+    With importance and tessellated sampling the scene is the real-map test's below
+    (its glossy sphere, film and depth), so one compiled program per strategy serves
+    both tests; the camera looks at the plane 40 units from the sphere.  The sphere
+    there covers a view factor (r / d)^2 cos = 0.5^2 * 0.5 / 39.2^3 < 3e-6 of a
+    pixel's hemisphere, and reflects some sky in what it hides: the answer moves by
+    less than 3e-6 of itself, against the 2e-3 allowed.  The extra depth changes
+    nothing (the plane never sees itself)."""
+    emitter = {"type": "envmap", "file": str(uniform_map)}
     for mis in ("bsdf", "nee", "power"):
-        scene = _plane_scene({"type": "envmap", "file": str(uniform_map)}, mis, env_sampling)
+        if env_sampling == "uniform":  # no real-map test to share a program with
+            scene = _plane_scene(emitter, mis, env_sampling)
+        else:
+            scene = _with_glossy_sphere(_plane_scene(emitter, mis, env_sampling, size=16))
+            scene["camera"]["look_at"].update(origin=[40, 3, 0.01], target=[40, 0, 0])
         r = jaxrt.render(jaxrt.load_scene(scene), seed=1, progress=False)
         n = r.image.shape[0] * r.image.shape[1]
         mean, se = r.image.mean(axis=(0, 1)), np.sqrt(r.variance.sum(axis=(0, 1))) / n
@@ -62,9 +86,7 @@ def test_techniques_agree_in_mean_on_a_real_map(env_sampling):
     samplers and both MIS weights independently."""
     scene = _plane_scene({"type": "envmap", "file": str(STUDIO), "transform": [{"rotate": {"axis": [0, 1, 0], "angle": 40}}]},
                          spp=64, size=16)
-    scene["materials"]["g"] = {"type": "conductor", "material": "Cu", "roughness": 0.25}
-    scene["shapes"].append({"type": "sphere", "center": [0, 0.5, 0], "radius": 0.5, "material": "g"})
-    scene["integrator"]["max_depth"] = 3
+    scene = _with_glossy_sphere(scene)
     means = {}
     for mis in ("bsdf", "nee", "power"):
         scene["integrator"]["mis"] = mis

@@ -404,11 +404,18 @@ def test_tessellated_sky_sampler_follows_its_exact_density():
     image[2:5, 20:24] = 50.0  # a bright patch: triangles of very different power
     sky = tessellated_sky_sampler(environment_map(image), subdivisions=2)
 
+    def exact_pdf(d):
+        # tessellated_sky_pdf row by row, in chunks whose (rows x triangles)
+        # temporaries stay in cache (0.7x the time on 5e5 directions; each row's
+        # density is computed alone, so the values are the same).
+        d = np.asarray(d)
+        return np.concatenate([tessellated_sky_pdf(sky, d[i : i + 65536]) for i in range(0, len(d), 65536)])
+
     def sample(u):
         return sample_tessellated_sky(sky, u[:, 2], u[:, :2])[0]
 
     def pdf(d):
-        return jnp.asarray(tessellated_sky_pdf(sky, np.asarray(d)), jnp.float32)
+        return jnp.asarray(exact_pdf(d), jnp.float32)
 
     # The density jumps at every triangle edge (neighbours differ up to 50x in power),
     # which the harness's Simpson cell integrals only resolve on a fine sub-grid:
@@ -422,6 +429,6 @@ def test_tessellated_sky_sampler_follows_its_exact_density():
     np.testing.assert_allclose(np.asarray(density), tessellated_sky_pdf(sky, np.asarray(d)), rtol=2e-4)
     # Monte Carlo integral of the exact density over the sphere: uniform directions.
     g = np.random.default_rng(6).normal(size=(400_000, 3))
-    assert np.mean(tessellated_sky_pdf(sky, g)) * 4 * np.pi == pytest.approx(1.0, abs=5e-3)
+    assert np.mean(exact_pdf(g)) * 4 * np.pi == pytest.approx(1.0, abs=5e-3)
     close = np.abs(np.asarray(tessellated_sky_mis_pdf(sky, d)) / np.asarray(density) - 1) < 0.05
     assert close.mean() > 0.8  # nearest-cell table: off only near triangle edges

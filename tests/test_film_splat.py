@@ -105,11 +105,15 @@ def test_splat_variance_is_lower_by_the_filters_gain_and_its_estimate_matches_ac
     np.testing.assert_allclose((r.second_moment - r.image**2) / (spp - 1), r.variance, rtol=1e-3, atol=1e-9)
 
 
+# The path case is the splatting scene of the variance test above (20 x 20, depth 2),
+# whose compiled program it reuses: the plane never sees itself, so a third segment
+# would only have escaped into the sky, and every border and corner pixel with its
+# clipped footprint is still there at spp 1.
 @pytest.mark.parametrize(
-    "integrator", [{"type": "path", "max_depth": 3}, {"type": "ao"}, {"type": "normals"}], ids=lambda i: i["type"]
+    "integrator", [{"type": "path", "max_depth": 2}, {"type": "ao"}, {"type": "normals"}], ids=lambda i: i["type"]
 )
 def test_splat_renders_are_finite_at_low_spp(integrator):
-    cs = jaxrt.load_scene(_flat("splat", 9, integrator))
+    cs = jaxrt.load_scene(_flat("splat", 20, integrator))
     for spp in (1, 4):
         r = jaxrt.render(cs, spp=spp, seed=1, progress=False)
         assert np.all(np.isfinite(r.image)) and np.all(np.isfinite(r.variance)) and r.image.max() > 0, spp

@@ -39,7 +39,7 @@ def test_cli_writes_the_chosen_encoding(tmp_path):
     scene = tmp_path / "s.yaml"
     scene.write_text(
         "camera: {fov: 20, look_at: {origin: [0, 0, 3], target: [0, 0, 0], up: [0, 1, 0]}}\n"
-        "film: {width: 4, height: 4, spp: 1}\n"
+        "film: {width: 16, height: 2, spp: 1}\n"
         "integrator: {type: path, max_depth: 1}\n"
         "materials: {m: {type: diffuse, reflectance: 0.5}}\n"
         "shapes: [{type: rectangle, material: m, emitter: {type: area, radiance: 0.25}}]\n"
@@ -49,11 +49,13 @@ def test_cli_writes_the_chosen_encoding(tmp_path):
     values = {}
     # In-process, so the three renders share one compiled program (a subprocess each
     # compiled it again: 35 s of the suite); the console script itself is run as a
-    # subprocess in tests/test_cli.py.
+    # subprocess in tests/test_cli.py.  The film is 16 x 2 with the default box
+    # filter, the structure of tests/test_film_filter.py's box render, whose program
+    # this reuses (the rectangle fills the 20 degree view, so every pixel sees it).
     for transfer in ("srgb", "gamma", "linear"):
         out = tmp_path / f"{transfer}.png"
         assert main(["render", str(scene), "--out", str(out), "--quiet", "--transfer", transfer, "--gamma", "2.0"]) == 0
-        values[transfer] = read_image(out, transfer="linear")[2, 2, 0] * 255
+        values[transfer] = read_image(out, transfer="linear")[1, 8, 0] * 255
     # The emitter is seen directly: linear 0.25 everywhere.
     assert round(values["linear"]) == round(0.25 * 255)
     assert round(values["gamma"]) == round(0.5 * 255)  # 0.25 ** (1 / 2)

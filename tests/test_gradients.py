@@ -5,9 +5,10 @@ The render is a deterministic function of the parameters once the seed is fixed
 (every random number is derived from it), so finite differences of two renders
 measure the derivative of the same estimator.  The scene has no visibility boundary
 that the perturbed light could move across (the derivative holds visibility fixed).
-Differences are taken in float64 from float32 renders: with steps of 1e-2 the
-rounding of a float32 image mean (~1e-7 relative) contributes ~1e-5 relative error,
-and the truncation error of a central difference of a smooth function is O(h^2).
+Differences are taken in float64 from float32 renders (their image means in float64):
+with steps of 1e-2 the rounding of float32 pixels (~1e-7 relative) contributes at
+most ~1e-5 relative error, and the truncation error of a central difference of a
+smooth function is O(h^2).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def setup():
     cs = jaxrt.load_scene(SCENE)
     key = base_key(7)
 
-    def image_mean(point_pos, area_scale, point_scale, reflectance):
+    def image(point_pos, area_scale, point_scale, reflectance):
         em = cs.scene.emitters
         em = dataclasses.replace(
             em,
@@ -57,7 +58,10 @@ def setup():
         params = dict(mats.params)
         params["diffuse"] = dict(params["diffuse"], reflectance=reflectance)
         scene = dataclasses.replace(cs.scene, emitters=em, materials=dataclasses.replace(mats, params=params))
-        return jnp.mean(render_image(scene, cs.spec, key, SPP))
+        return render_image(scene, cs.spec, key, SPP)
+
+    def image_mean(*args):
+        return jnp.mean(image(*args))
 
     args = (
         cs.scene.emitters.point_position,
@@ -65,7 +69,11 @@ def setup():
         jnp.float32(1.0),
         cs.scene.materials.params["diffuse"]["reflectance"],
     )
-    f = jax.jit(image_mean)
+    # The image itself, not its mean, is compiled: the finite differences take the
+    # mean in float64, and the last test compares that image (at the unperturbed
+    # arguments, which leave every scene value as it was) with jaxrt.render, so
+    # render_image compiles once for both.
+    f = jax.jit(image)
     grads = jax.jit(jax.grad(image_mean, argnums=(0, 1, 2, 3)))(*args)
     return f, args, grads
 
@@ -76,7 +84,8 @@ def _central(f, args, index, delta):
     plus[index] = args[index] + delta
     minus[index] = args[index] - delta
     h = float(np.max(np.abs(np.asarray(delta))))
-    return (np.float64(f(*plus)) - np.float64(f(*minus))) / (2 * h)
+    mean = lambda a: np.mean(np.asarray(f(*a), np.float64))  # noqa: E731
+    return (mean(plus) - mean(minus)) / (2 * h)
 
 
 def test_gradient_wrt_emission_scales_matches_finite_differences(setup):
@@ -105,7 +114,9 @@ def test_gradient_wrt_reflectance_matches_finite_differences(setup):
 
 def test_render_image_equals_the_progressive_render(setup):
     """The differentiable entry point computes the same estimator as jaxrt.render."""
+    f, args, _ = setup
     cs = jaxrt.load_scene(SCENE)
     r = jaxrt.render(cs, spp=SPP, seed=7, progress=False)
-    img = np.asarray(jax.jit(render_image, static_argnums=(1, 3))(cs.scene, cs.spec, base_key(7), SPP))
+    img = np.asarray(f(*args))  # render_image of this scene, key base_key(7), SPP passes
+    assert img.shape == r.image.shape and img.max() > 0
     np.testing.assert_allclose(img, r.image, rtol=1e-5, atol=1e-6)

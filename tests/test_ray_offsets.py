@@ -73,9 +73,6 @@ def _scene(far: bool) -> dict:
 
 
 def _render(far: bool, seed: int):
-    # A changed offset function must be traced afresh: drop our and JAX's caches.
-    progressive._compiled.clear()
-    jax.clear_caches()
     r = jaxrt.render(jaxrt.load_scene(_scene(far)), spp=SPP, seed=seed, progress=False)
     return r.image.mean(axis=-1), r.variance.mean(axis=-1)
 
@@ -150,12 +147,16 @@ def test_scene_far_from_the_origin_renders_like_at_the_origin(at_origin):
 @pytest.mark.parametrize("offset", [_legacy, _fixed], ids=["legacy-2^-18", "fixed-1e-4"])
 def test_old_offsets_fail_far_from_the_origin(at_origin, offset, monkeypatch):
     a, var_a = at_origin
+    # A changed offset function must be traced afresh: its program goes into a cache
+    # of its own (the others' programs stay for later tests), and JAX's traces are
+    # dropped before and after, so the patched offset takes effect here only.
     monkeypatch.setattr(path_module, "offset_ray_origin", offset)
+    monkeypatch.setattr(progressive, "_compiled", {})
+    jax.clear_caches()
     try:
         b, var_b = _render(far=True, seed=2)
     finally:
         monkeypatch.undo()
-        progressive._compiled.clear()
         jax.clear_caches()
     z, ratio, rel_mse = _compare(b, var_b, a, var_a, _smooth_pixels(a))
     assert z > 10 and ratio > 3, (z, ratio, rel_mse)

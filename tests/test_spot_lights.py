@@ -138,18 +138,20 @@ def test_mis_with_an_area_light_stays_unbiased_under_spot_aware_selection():
     (which uses no light selection for the area light; the spot, a delta light, is
     always NEE's).  The comparison is over the pixels the spot does not reach, where
     a wrong weight shows most: with the scale left out, the balance heuristic comes
-    out 38% high there, about 13 standard errors."""
+    out 38% high there, about 13 standard errors (at 16 x 16 pixels; the film is
+    24 x 24 here, the size of the spot tests above, so that the spot-only render of
+    the cone's mask reuses their program: 2.25 times the pixels, smaller errors)."""
     # A large area light beside the view, facing +x across the wall, so that BSDF
     # sampling finds it often and its MIS weights matter; a strong spot, so that
     # W(x) is far from 1 off its cone.
     area = {"type": "rectangle", "material": "m", "emitter": {"type": "area", "radiance": 1},
             "transform": [{"scale": 1.5}, {"rotate": {"axis": [0, 1, 0], "angle": 90}}, {"translate": [-2.2, 0, 1.0]}]}
     spot = dict(SPOT, intensity=[400, 300, 200])
-    off_cone = jaxrt.render(jaxrt.load_scene(_wall([spot], spp=4, size=16)), seed=3, progress=False).image[..., 0] == 0
-    assert off_cone.sum() > 100
+    off_cone = jaxrt.render(jaxrt.load_scene(_wall([spot], spp=4, size=24)), seed=3, progress=False).image[..., 0] == 0
+    assert off_cone.sum() > 225
     means = {}
     for mis in ("bsdf", "nee", "balance", "power"):
-        r = jaxrt.render(jaxrt.load_scene(_wall([spot], shapes=[area], mis=mis, spp=64, size=16)), seed=3, progress=False)
+        r = jaxrt.render(jaxrt.load_scene(_wall([spot], shapes=[area], mis=mis, spp=64, size=24)), seed=3, progress=False)
         for region, mask in (("all", np.ones_like(off_cone)), ("off cone", off_cone)):
             n = mask.sum()
             means[mis, region] = (r.image[mask].mean(axis=0), np.sqrt(r.variance[mask].sum(axis=0)) / n)

@@ -112,11 +112,15 @@ def test_scene_compile_picks_the_structure_by_size():
 def test_render_through_the_list_is_the_render_through_the_bvh():
     # The same estimator with the same random numbers: only ties between triangles
     # at exactly equal t (rays through the box's shared edges) and the float order of
-    # the film additions can differ, so the images agree to float rounding.
+    # the film additions can differ, so the images agree to float rounding.  A 16 x 16
+    # film, the size tests/test_experiment.py renders this box at, so the list's
+    # program is the one compiled there; 9 spp keep the 2304 paths of a 24 x 24 film
+    # at 4 spp (a path that went another way would still move its pixel far beyond
+    # the tolerance).
     cornell = ROOT / "scenes" / "cornell-box.yaml"
     images = {}
     for accel in ("list", "bvh"):
-        cs = jaxrt.load_scene(cornell, width=24, height=24, accel=accel)
-        images[accel] = np.asarray(jaxrt.render(cs, spp=4, seed=3, progress=False).image)
+        cs = jaxrt.load_scene(cornell, width=16, height=16, accel=accel)
+        images[accel] = np.asarray(jaxrt.render(cs, spp=9, seed=3, progress=False).image)
     assert images["list"].mean() > 0.05
     np.testing.assert_allclose(images["list"], images["bvh"], rtol=1e-4, atol=1e-5)
