@@ -7,6 +7,12 @@ so each of those compiled in full (tests/test_path.py took 144 s without the cac
 and 118 s with it).  The directory starts empty and is removed at exit, so every run
 still compiles every program at least once and a stale entry cannot hide a change.
 A cache the user configured (``JAX_COMPILATION_CACHE_DIR``) is left as it is.
+
+The suite runs in two pytest-xdist workers (``addopts`` in pyproject.toml): XLA
+compiles on one thread, so one process left a core idle for much of the run.  The
+controlling process loads this file before it starts the workers, so it makes the
+directory and hands it to them in the environment: a program compiled by one worker
+is a cache hit for the other.  The controller, which exits last, removes it.
 """
 
 from __future__ import annotations
@@ -18,7 +24,12 @@ import tempfile
 
 import jax
 
+_SHARED = "JAXRT_TESTS_XLA_CACHE"
+
 if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-    _CACHE = tempfile.mkdtemp(prefix="jaxrt-tests-xla-cache-")
-    atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
-    jax.config.update("jax_compilation_cache_dir", _CACHE)
+    _cache = os.environ.get(_SHARED) if os.environ.get("PYTEST_XDIST_WORKER") else None
+    if not _cache:
+        _cache = tempfile.mkdtemp(prefix="jaxrt-tests-xla-cache-")
+        os.environ[_SHARED] = _cache
+        atexit.register(shutil.rmtree, _cache, ignore_errors=True)
+    jax.config.update("jax_compilation_cache_dir", _cache)
