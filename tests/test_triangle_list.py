@@ -25,7 +25,8 @@ def _soup(n=60, seed=7):
     return (rng.uniform(-1, 1, (n, 1, 3)) + rng.normal(scale=0.3, size=(n, 3, 3))).astype(np.float32)
 
 
-MESHES = {"box": box_grid(2), "soup": _soup(), "one": _soup(1, 3)}
+# "few" is below ANY_HIT_BUFFER_BELOW, whose shadow rays take the buffered path.
+MESHES = {"box": box_grid(2), "soup": _soup(), "few": _soup(14, 5), "one": _soup(1, 3)}
 
 
 @pytest.fixture(scope="module", params=list(MESHES))

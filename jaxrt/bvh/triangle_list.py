@@ -48,6 +48,9 @@ MAX_TRIANGLES = 128
 # Rays per chunk: the distances of one chunk, (N, CHUNK_RAYS) float32, are at most
 # 128 x 16384 x 4 B = 8 MB.
 CHUNK_RAYS = 16384
+# Shadow rays against lists of fewer triangles test into a buffer first (see
+# `_chunk_query`).
+ANY_HIT_BUFFER_BELOW = 20
 
 
 @jax.tree_util.register_dataclass
@@ -111,6 +114,17 @@ def _chunk_query(tl: TriangleList, origins, directions, t_min, t_max, any_hit: b
     dist = _distances(tl, ray, t_min, t_max)
     # Any hit and the nearest triangle without reductions (jaxrt.vecmath says why).
     if any_hit:
+        if tl.size < ANY_HIT_BUFFER_BELOW:
+            # For few triangles XLA ran the tests fused into the fold 2-5x slower than
+            # as two passes over a buffer; from about 20 on the fused loop is as fast
+            # or faster (8192 random rays against N random triangles, ms, fused /
+            # buffered: N = 4: 0.5-1.0 / 0.2-0.3, 14: 1.3-1.5 / 0.3-0.6, 20: 0.4-0.6 /
+            # 0.45, 36: 0.6 / 0.6-1.2, 128: 1.6-2.2 / 2.4-3.3; 2026-12-17).
+            dist = materialize(dist)
+            hit = dist[0] < jnp.inf
+            for k in range(1, tl.size):
+                hit = hit | (dist[k] < jnp.inf)
+            return hit
         return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
     # The distances as one buffer: XLA computes t and prim in separate loops, which
     # would each redo every test.
