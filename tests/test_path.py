@@ -117,6 +117,22 @@ def test_depth_limit_truncates_the_series():
         assert np.all(np.abs(mean - expected) <= Z * se + 1e-6), (depth, mean, expected, se)
 
 
+@pytest.mark.parametrize("albedo", [0.3, 0.5])
+def test_albedo_roulette_survives_with_the_albedo(albedo):
+    """The "albedo" policy keeps a path with q = clip(albedo, 0.1, 0.9).  In the closed
+    enclosure every vertex is a diffuse wall of that albedo and RR starts at the
+    first vertex, so a path has a geometric number of vertices, mean 1 / (1 - q)
+    (the depth limit of 24 cuts off q^24 of it).  The albedo is only computed when
+    this policy runs (jaxrt/integrators/path.py): were it skipped or zero here, q
+    would be 0.1 and the mean 1.11."""
+    r = jaxrt.render(jaxrt.load_scene(_enclosure(albedo, 1.0, "power", "albedo")), seed=4, progress=False)
+    paths = r.image.shape[0] * r.image.shape[1] * 16
+    q = min(max(albedo, 0.1), 0.9)
+    mean = r.counters["vertices"] / paths
+    se = np.sqrt(q) / (1 - q) / np.sqrt(paths)  # a geometric count's standard deviation
+    assert abs(mean - 1 / (1 - q)) <= Z * se, (albedo, mean, 1 / (1 - q), se)
+
+
 def test_double_counting_is_detected(monkeypatch):
     """If both techniques kept weight 1 (NEE and BSDF sampling both counting light
     paths), the enclosure's mean would be far above Le / (1 - a): the analytic test
