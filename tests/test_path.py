@@ -123,7 +123,7 @@ def test_albedo_roulette_survives_with_the_albedo(albedo):
     enclosure every vertex is a diffuse wall of that albedo and RR starts at the
     first vertex, so a path has a geometric number of vertices, mean 1 / (1 - q)
     (the depth limit of 24 cuts off q^24 of it).  The albedo is only computed when
-    this policy runs (jaxrt/integrators/path.py): were it skipped or zero here, q
+    this policy runs (survival_probability in jaxrt/integrators/strategies.py): were it skipped or zero here, q
     would be 0.1 and the mean 1.11."""
     r = jaxrt.render(jaxrt.load_scene(_enclosure(albedo, 1.0, "power", "albedo")), seed=4, progress=False)
     paths = r.image.shape[0] * r.image.shape[1] * 16

@@ -179,6 +179,19 @@ def _pack_rays(bvh, origins, directions, t_min, t_max):
     )
 
 
+def _in_order(mask: jax.Array, size: int) -> jax.Array:
+    """Indices (size,) of the true entries of `mask`, in order, then zeros (those
+    past `size` are dropped)."""
+    i32 = jnp.int32
+    at = jnp.where(mask, jnp.cumsum(mask.astype(i32)) - 1, size)
+    return jnp.zeros(size, i32).at[at].set(jnp.arange(mask.shape[0], dtype=i32), mode="drop")
+
+
+def _where_slots(mask: jax.Array, a: dict, b: dict) -> dict:
+    """Slot state `a` where `mask` (k,), else `b` (dicts of (k, ...) arrays)."""
+    return {name: jnp.where(mask.reshape((-1,) + (1,) * (v.ndim - 1)), a[name], v) for name, v in b.items()}
+
+
 @functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill", "tail_slots"))
 def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill, tail_slots=None):
     n_rays = origins.shape[0]
@@ -201,10 +214,7 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         root[None, 0:3], root[None, 3:6], rays[:, _O : _O + 3], rays[:, _INV : _INV + 3], rays[:, _TMIN], rays[:, _TMAX]
     )
     n_live = jnp.sum(wanted.astype(i32))
-    position = jnp.cumsum(wanted.astype(i32)) - 1
-    queue = jnp.zeros(n_rays, i32).at[jnp.where(wanted, position, n_rays)].set(
-        jnp.arange(n_rays, dtype=i32), mode="drop"
-    )
+    queue = _in_order(wanted, n_rays)
 
     def load(slot_position):
         """Slot state for queue positions (m,); past the live rays -> an idle slot."""
@@ -317,19 +327,18 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         # next phase's `width` slots.
         def cond_phase(carry):
             s, _, next_ray, _ = carry
-            return (next_ray < n_live) | (jnp.sum(active(s).astype(i32)) > width)
+            return (next_ray < n_live) | (walking(s) > width)
 
         return cond_phase
 
+    def walking(s):
+        return jnp.sum(active(s).astype(i32))
+
     def compact(s, width):
         """The walking slots of `s`, in order, in `width` slots (the rest idle)."""
-        walking = active(s)
-        order = jnp.zeros(width, i32).at[jnp.where(walking, jnp.cumsum(walking.astype(i32)) - 1, width)].set(
-            jnp.arange(walking.shape[0], dtype=i32), mode="drop"
-        )
-        used = jnp.arange(width) < jnp.sum(walking.astype(i32))
-        idle = load(jnp.full(width, n_rays, i32))
-        return {name: jnp.where(used.reshape((-1,) + (1,) * (v.ndim - 1)), v[order], idle[name]) for name, v in s.items()}
+        order = _in_order(active(s), width)
+        used = jnp.arange(width) < walking(s)
+        return _where_slots(used, {name: v[order] for name, v in s.items()}, load(jnp.full(width, n_rays, i32)))
 
     def steps(s):
         # A loop, not unrolled: the same speed (interleaved A/B, bit-identical hits)
@@ -356,7 +365,7 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         # Refill finished slots, in slot order, from the head of the batch.
         rank = jnp.cumsum(free.astype(i32)) - 1
         fresh = load(jnp.where(free, next_ray + rank, n_rays))
-        s = {name: jnp.where(free.reshape((-1,) + (1,) * (v.ndim - 1)), fresh[name], v) for name, v in s.items()}
+        s = _where_slots(free, fresh, s)
         next_ray = next_ray + jnp.sum(free.astype(i32))
         return s, out, next_ray, iterations + 1
 
@@ -377,7 +386,7 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
             s = compact(s, width)
             narrower = tail_widths[i + 1] if i + 1 < len(tail_widths) else 0
             s, iterations = lax.while_loop(
-                lambda c, w=narrower: jnp.sum(active(c[0]).astype(i32)) > w,
+                lambda c, w=narrower: walking(c[0]) > w,
                 lambda c: (steps(c[0]), c[1] + 1),
                 (s, iterations),
             )

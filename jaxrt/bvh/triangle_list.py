@@ -121,10 +121,6 @@ def _chunk_query(tl: TriangleList, origins, directions, t_min, t_max, any_hit: b
             # buffered: N = 4: 0.5-1.0 / 0.2-0.3, 14: 1.3-1.5 / 0.3-0.6, 20: 0.4-0.6 /
             # 0.45, 36: 0.6 / 0.6-1.2, 128: 1.6-2.2 / 2.4-3.3; 2026-12-17).
             dist = materialize(dist)
-            hit = dist[0] < jnp.inf
-            for k in range(1, tl.size):
-                hit = hit | (dist[k] < jnp.inf)
-            return hit
         return component_any(jnp.moveaxis(dist < jnp.inf, 0, -1))
     # The distances as one buffer: XLA computes t and prim in separate loops, which
     # would each redo every test.

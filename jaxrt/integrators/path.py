@@ -34,7 +34,7 @@ from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max
 from jaxrt.fusion import materialize
 from jaxrt.integrators.bsdf_dispatch import eval_bsdf, kind_order, sample_bsdf
-from jaxrt.integrators.strategies import RR_MODES, mis_weight, survival_probability
+from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin, triangle_point_error
 from jaxrt.lights import (
     AREA,
@@ -412,14 +412,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     go_on = go_on & (bs.pdf > 0) & component_any(bs.weight > 0)
 
     # Russian roulette on what the path carries onwards (its NEE is already in).
-    # Only the "albedo" policy reads the vertex's albedo, and the policy is chosen at
-    # run time: under a conditional the others skip its texture lookups (every
-    # kind's, on every lane: 8.6 % of the kernel time of a thinlens vertex).
-    a = lax.cond(
-        params["rr"] == RR_MODES.index("albedo"),
-        lambda: albedo(scene.materials, spec.material_kinds, scene.textures, si.material, si.uv),
-        lambda: jnp.zeros((n, 3)),
-    )
+    a = functools.partial(albedo, scene.materials, spec.material_kinds, scene.textures, si.material, si.uv)
     q = survival_probability(params["rr"], params["rr_p"], throughput, a, eta_scale)
     roulette = go_on & (vertex >= params["rr_depth"])
     u_rr = streams.uniforms(s.sample, vertex, Purpose.ROULETTE, s.pixel, 1)[:, 0]

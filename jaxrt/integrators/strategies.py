@@ -43,6 +43,8 @@ which cancels the radiance scaling a refraction puts in the throughput.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax
 import jax.numpy as jnp
 
@@ -88,15 +90,23 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
 
 
 def survival_probability(
-    mode: jax.Array, fixed_p: jax.Array, throughput: jax.Array, albedo: jax.Array, eta_scale: jax.Array
+    mode: jax.Array, fixed_p: jax.Array, throughput: jax.Array, albedo: Callable[[], jax.Array], eta_scale: jax.Array
 ) -> jax.Array:
     """Survival probability q (n,) of each path under the RR policy with code `mode`.
 
-    `throughput` (n, 3) after the BSDF sample at this vertex, `albedo` (n, 3) of the
-    vertex, `eta_scale` (n,).  Detached: RR decisions carry no gradient.
+    `throughput` (n, 3) after the BSDF sample at this vertex, `albedo()` the (n, 3)
+    albedo of the vertex, `eta_scale` (n,).  Detached: RR decisions carry no
+    gradient.
+
+    Only the ``albedo`` policy reads the albedo, and the policy is a run-time code,
+    so `albedo` is called under a conditional on it: the other policies skip its
+    work (every material kind's albedo with its texture lookups, on every lane: 8.6 %
+    of the kernel time of a thinlens vertex when it was always computed).
     """
     throughput = jax.lax.stop_gradient(throughput)
-    albedo = jax.lax.stop_gradient(albedo)
+    albedo = jax.lax.stop_gradient(
+        jax.lax.cond(mode == RR_MODES.index("albedo"), albedo, lambda: jnp.zeros_like(throughput))
+    )
     t_max = component_max(throughput)
     by_mode = jnp.stack(
         [
