@@ -8,6 +8,8 @@ gradient (``0 * nan = nan`` in the backward pass).
 
 from __future__ import annotations
 
+import math
+
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -69,6 +71,34 @@ def first_minimum(x: Float[Array, "k n"]) -> tuple[Float[Array, " n"], Array]:
         closer = x[k] < best
         best, index = jnp.where(closer, x[k], best), jnp.where(closer, k, index)
     return best, index
+
+
+# XLA:CPU (jaxlib 0.10) evaluates atan2 (and acos, which JAX lowers through atan2)
+# one element at a time, while its atan is a vectorised polynomial: for 8192 lanes
+# jnp.arctan2 took 0.21 ms and the form below 0.07 ms.  Spherical coordinates of
+# environment-map lookups, disk hits, spot falloffs and IES profiles go through them.
+
+
+def atan2(y: Array, x: Array) -> Array:
+    """``jnp.arctan2(y, x)`` from the octant's ``arctan(small / big)``: the same value to
+    within 3e-7 rad for normal float32 inputs, the same signed zeros and quadrant
+    limits (``atan2(+-0, -0) = +-pi``), and 0 at the origin with a finite gradient
+    (where ``jnp.arctan2``'s is NaN).  Subnormal inputs are flushed to zero, and two
+    infinite inputs give NaN (``jnp.arctan2`` gives a multiple of pi / 4)."""
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    # Selects, not minimum / maximum: their gradients split at ties (the diagonal).
+    steep = ay > ax
+    big, small = jnp.where(steep, ay, ax), jnp.where(steep, ax, ay)
+    a = jnp.arctan(small / jnp.where(big > 0, big, 1))
+    a = jnp.where(steep, math.pi / 2 - a, a)
+    a = jnp.where(jnp.signbit(x), math.pi - a, a)
+    return jnp.copysign(a, y)
+
+
+def acos(c: Array) -> Array:
+    """``jnp.arccos(c)`` for c in [-1, 1], as ``atan2(sqrt((1 - c)(1 + c)), c)`` (see
+    :func:`atan2`); within 4e-7 rad of the exact value, accurate near +-1 too."""
+    return atan2(jnp.sqrt((1 - c) * (1 + c)), c)
 
 
 def dot(a: Float[Array, "... 3"], b: Float[Array, "... 3"]) -> Float[Array, "..."]:

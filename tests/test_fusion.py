@@ -1,5 +1,5 @@
 """What keeps XLA:CPU's fusion from costing us: reductions over a vector's components
-written out (jaxrt.vecmath), and stage results materialised (jaxrt.fusion).
+and atan2 written out (jaxrt.vecmath), and stage results materialised (jaxrt.fusion).
 
 The helpers must compute exactly what the reductions they replace compute, and the
 compiled path vertex must contain none of the library calls they exist to avoid.
@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrt.vecmath import component_any, component_max, component_sum, dot, first_minimum, mat_vec
+from jaxrt.vecmath import acos, atan2, component_any, component_max, component_sum, dot, first_minimum, mat_vec
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -56,6 +56,38 @@ def test_dot_and_mat_vec_equal_the_products_they_replace():
     # Leading batch axes broadcast as in v @ m.T.
     v = a.reshape(8, 16, 3)
     np.testing.assert_allclose(np.asarray(mat_vec(jnp.asarray(m), jnp.asarray(v))), v @ m.T, rtol=2e-6, atol=1e-6)
+
+
+def test_atan2_and_acos_equal_numpy_to_float32_rounding():
+    rng = np.random.default_rng(2)
+    scale = rng.choice([1e-30, 1e-3, 1.0, 1e3, 1e30], size=(2, 200_000))
+    y, x = (rng.normal(size=(2, 200_000)) * scale).astype(np.float32)
+    # Every quadrant's axes and diagonals, signed zeros, and one infinite input (two
+    # are outside the contract).
+    edges = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf], np.float32)
+    ey, ex = (a.ravel() for a in np.meshgrid(edges, edges))
+    one_finite = np.isfinite(ey) | np.isfinite(ex)
+    ey, ex = ey[one_finite], ex[one_finite]
+    y, x = np.concatenate([y, ey]), np.concatenate([x, ex])
+    got = np.asarray(jax.jit(atan2)(y, x)).astype(np.float64)
+    ref = np.arctan2(y.astype(np.float64), x.astype(np.float64))
+    # 3e-7 rad: a couple of float32 ulps of pi (jnp.arctan2 itself is off by 2.5e-7).
+    np.testing.assert_allclose(got, ref, rtol=0, atol=3e-7)
+    assert np.array_equal(np.signbit(got), np.signbit(ref))
+    c = np.concatenate([np.tanh(rng.normal(size=100_000) * 3), [1.0, -1.0, 0.0, -0.0, 1 - 6e-8, -1 + 6e-8]]).astype(np.float32)
+    np.testing.assert_allclose(np.asarray(jax.jit(acos)(c)), np.arccos(c.astype(np.float64)), rtol=0, atol=4e-7)
+
+
+def test_atan2_gradient_matches_finite_differences_in_float64():
+    with jax.enable_x64(True):
+        g = jax.grad(lambda p: atan2(p[0], p[1]))
+        for p in ([0.3, -0.7], [-2.0, 0.1], [1e-3, 5.0], [-0.4, -0.4]):
+            p = jnp.asarray(p, jnp.float64)
+            eps = 1e-7
+            fd = [(atan2(*(p + eps * e)) - atan2(*(p - eps * e))) / (2 * eps) for e in jnp.eye(2)]
+            np.testing.assert_allclose(np.asarray(g(p)), np.asarray(fd), rtol=1e-7)
+        # At the origin the gradient is finite (jnp.arctan2's is NaN).
+        assert np.all(np.isfinite(np.asarray(g(jnp.zeros(2)))))
 
 
 def test_first_minimum_is_argmin_with_its_ties():

@@ -38,7 +38,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from jaxrt.bvh.analytic import nearest_shape
-from jaxrt.vecmath import dot
+from jaxrt.vecmath import atan2, dot
 
 __all__ = ["Disks", "disks", "disk_frames", "disk_query", "disk_surface", "disk_area", "sample_disk"]
 
@@ -157,7 +157,7 @@ def disk_surface(center, axes, to_local, origins, directions, t):
     # t = 0, possibly at a centre): evaluate both off the centre there.
     centre = (x == 0) & (y == 0)
     xs, ys = jnp.where(centre, 1.0, x), jnp.where(centre, 0.0, y)
-    phi = jnp.arctan2(ys, xs) / (2 * math.pi)
+    phi = atan2(ys, xs) / (2 * math.pi)
     r = jnp.where(centre, 0.0, jnp.sqrt(xs * xs + ys * ys))
     uv = jnp.stack([r, jnp.where(phi < 0, phi + 1.0, phi)], axis=-1)
     return p, axes[:, 2], uv, _point_error(center, xu, yv, axes)

@@ -50,9 +50,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from jaxrt.fusion import materialize
 from jaxrt.lights.selection import REC709_LUMINANCE
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
-from jaxrt.vecmath import dot
+from jaxrt.vecmath import atan2, dot, mat_vec
 
 __all__ = [
     "CONVENTIONS",
@@ -94,8 +95,8 @@ def direction_to_uv(d: Float[ArrayLike, "... 3"], convention: str = "mitsuba") -
     _check_convention(convention)
     d = jnp.asarray(d, jnp.float32)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
-    u = jnp.mod(jnp.arctan2(x, -z) * (0.5 / math.pi) + _U_OFFSET[convention], 1.0)
-    v = jnp.arctan2(jnp.sqrt(x * x + z * z), y) * (1.0 / math.pi)
+    u = jnp.mod(atan2(x, -z) * (0.5 / math.pi) + _U_OFFSET[convention], 1.0)
+    v = atan2(jnp.sqrt(x * x + z * z), y) * (1.0 / math.pi)
     # mod can return exactly 1.0 for tiny negative inputs in float32.
     return jnp.stack([jnp.minimum(u, _ONE_MINUS_EPS), jnp.minimum(v, _ONE_MINUS_EPS)], axis=-1)
 
@@ -216,8 +217,9 @@ def load_environment_map(path: str | os.PathLike, **kwargs) -> EnvironmentMap:
 
 
 def _to_map(env: EnvironmentMap, d: Array) -> Array:
-    # Row vectors: d_map = to_world^T d_world  <=>  d_map_row = d_row @ to_world.
-    return jnp.asarray(d, jnp.float32) @ env.to_world
+    # d_map = to_world^T d_world, written out (a (n, 3) x (3, 3) product is a library
+    # call on XLA:CPU, see jaxrt.vecmath.mat_vec).
+    return mat_vec(env.to_world.T, jnp.asarray(d, jnp.float32))
 
 
 def _half_texel(env: EnvironmentMap) -> float:
@@ -257,7 +259,9 @@ def _bilinear(image: Array, uv: Array, rows_span_poles: bool = False) -> Array:
 def env_radiance(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, "n 3"]:
     """Radiance (n, 3), W / (sr m^2), arriving along world directions `d` (from the
     environment towards the scene, looked up at the direction `d` points to)."""
-    uv = direction_to_uv(_to_map(env, d), env.convention)
+    # One buffer for (u, v): XLA would copy the whole chain that makes the direction
+    # (for NEE: the map's sampling, sin, cos, atan2) into each of the four texel gathers.
+    uv = materialize(direction_to_uv(_to_map(env, d), env.convention))
     return _bilinear(env.image, uv, rows_span_poles=env.convention == "mitsuba") * env.scale
 
 
@@ -277,7 +281,7 @@ def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n
     # sin(theta) from the direction itself: exact near the poles, unlike sin(pi v).
     sin_theta = jnp.sqrt(dm[..., 0] ** 2 + dm[..., 2] ** 2) / norm
     ok = sin_theta > 0
-    pdf_uv = pdf_bilinear_2d(env.dist, _to_knot_frame(env, uv))
+    pdf_uv = pdf_bilinear_2d(env.dist, materialize(_to_knot_frame(env, uv)))  # as in env_radiance
     return jnp.where(ok, pdf_uv / ((2 * math.pi**2) * jnp.where(ok, sin_theta, 1.0)), 0.0)
 
 
@@ -300,5 +304,5 @@ def sample_env(
     u_map = jnp.mod(knot_uv[:, 0] + _half_texel(env), 1.0)
     # v = 0 exactly would be the pole itself (density 0); keep it a hair inside.
     uv = jnp.stack([jnp.minimum(u_map, _ONE_MINUS_EPS), jnp.maximum(knot_uv[:, 1], 1e-7)], axis=-1)
-    d = uv_to_direction(uv, env.convention) @ env.to_world.T
+    d = materialize(mat_vec(env.to_world, uv_to_direction(uv, env.convention)))
     return d, env_radiance(env, d), env_pdf(env, d)

@@ -50,6 +50,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from jaxrt.errors import JaxrtInputError
+from jaxrt.vecmath import atan2
 
 __all__ = [
     "IESProfile",
@@ -404,8 +405,8 @@ def candela_local(table: IESTable, w) -> jax.Array:
     increasing towards +y).  Bilinear in (C, gamma); zero outside the measured
     vertical range.  Jittable; differentiable in `table.candela`."""
     w = jnp.asarray(w)
-    gamma = jnp.degrees(jnp.arctan2(jnp.hypot(w[:, 0], w[:, 1]), w[:, 2]))
-    c = jnp.mod(jnp.degrees(jnp.arctan2(w[:, 1], w[:, 0])), 360.0)
+    gamma = jnp.degrees(atan2(jnp.hypot(w[:, 0], w[:, 1]), w[:, 2]))
+    c = jnp.mod(jnp.degrees(atan2(w[:, 1], w[:, 0])), 360.0)
     j, tv = _bracket(table.vertical, gamma)
     i, th = _bracket(table.horizontal, c)
     cd = table.candela

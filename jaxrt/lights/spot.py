@@ -27,6 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrt.vecmath import acos
+
 SMOOTHSTEP = 0
 MITSUBA = 1
 FALLOFF_CODES = {"smoothstep": SMOOTHSTEP, "mitsuba": MITSUBA}
@@ -38,7 +40,7 @@ def spot_falloff(cos_theta, cos_inner, cos_outer, inner, outer, law) -> jax.Arra
     hard = cos_inner <= cos_outer
     t = jnp.clip((cos_theta - cos_outer) / jnp.where(hard, 1.0, cos_inner - cos_outer), 0.0, 1.0)
     smooth = t * t * (3.0 - 2.0 * t)
-    theta = jnp.arccos(jnp.clip(cos_theta, -1.0, 1.0))
+    theta = acos(jnp.clip(cos_theta, -1.0, 1.0))
     linear = jnp.clip((outer - theta) / jnp.where(outer > inner, outer - inner, 1.0), 0.0, 1.0)
     f = jnp.where(law == MITSUBA, linear, smooth)
     inside_inner = cos_theta >= cos_inner

@@ -150,14 +150,17 @@ def sample_bilinear_2d(
         # for a large batch and a wide map.
         return (1 - t) * dist.prefix[r, c] + t * dist.prefix[r + 1, c]
 
-    # First cell c with cdf(c + 1) > target, in [lo, hi] throughout.
-    lo = jnp.zeros_like(r)
-    hi = jnp.full_like(r, cols - 2)
-    for _ in range(math.ceil(math.log2(cols - 1)) if cols > 2 else 0):
-        mid = (lo + hi) // 2
+    # First cell c with cdf(c + 1) > target, in [lo, hi] throughout.  A loop, not
+    # unrolled steps: XLA fused the unrolled chain of selects into every later gather
+    # and recomputed it there (3.2 -> 2.0 ms for 8192 samples of a 1k map).
+    def step(_, bounds):
+        lo, hi = bounds
+        mid = (lo + hi) >> 1
         above = cdf(mid + 1) > target
-        hi = jnp.where(above, mid, hi)
-        lo = jnp.where(above, lo, mid + 1)
+        return jnp.where(above, lo, mid + 1), jnp.where(above, mid, hi)
+
+    steps = math.ceil(math.log2(cols - 1)) if cols > 2 else 0
+    lo, _ = jax.lax.fori_loop(0, steps, step, (jnp.zeros_like(r), jnp.full_like(r, cols - 2)))
     c = lo
     lower, upper = cdf(c), cdf(c + 1)
     width = upper - lower

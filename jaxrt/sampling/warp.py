@@ -21,7 +21,7 @@ import math
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.vecmath import dot, safe_sqrt
+from jaxrt.vecmath import atan2, dot, safe_sqrt
 
 __all__ = [
     "square_to_uniform_disk_concentric",
@@ -122,7 +122,7 @@ def uniform_disk_to_square_concentric(p: Float[ArrayLike, "... 2"]) -> Float[Arr
     nonzero = r2 > 0
     r = s * jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, r2, 1)), 0)
     # Multiplying by the sign folds the point into the half-plane the map's angle lives in.
-    phi = jnp.arctan2(jnp.where(nonzero, y * s, 0), jnp.where(nonzero, x * s, 1))
+    phi = atan2(jnp.where(nonzero, y * s, 0), jnp.where(nonzero, x * s, 1))
     t = (4 / math.pi) * phi
     t = jnp.where(flat, t, 2 - t) * r
     a = jnp.where(flat, r, t)
@@ -225,7 +225,7 @@ def uniform_ngon_to_square(
     rotation = jnp.asarray(rotation, dtype=p.dtype)
     x, y = p[..., 0], p[..., 1]
     nonzero = x * x + y * y > 0
-    angle = jnp.arctan2(jnp.where(nonzero, y, 0), jnp.where(nonzero, x, 1))
+    angle = atan2(jnp.where(nonzero, y, 0), jnp.where(nonzero, x, 1))
     alpha = jnp.mod(angle - rotation, 2 * math.pi)
     k = jnp.clip(jnp.floor(alpha * (blades / (2 * math.pi))), 0, blades - 1)
     theta0 = rotation + k * (2 * math.pi / blades)
@@ -324,7 +324,7 @@ def uniform_sphere_to_square(v: Float[ArrayLike, "... 3"]) -> Float[Array, "... 
     v = _as_float(v)
     x, y = v[..., 0], v[..., 1]
     nonzero = x * x + y * y > 0
-    phi = jnp.arctan2(jnp.where(nonzero, y, 0), jnp.where(nonzero, x, 1))
+    phi = atan2(jnp.where(nonzero, y, 0), jnp.where(nonzero, x, 1))
     u0 = jnp.mod(phi * _INV_TWO_PI, 1.0)
     return jnp.stack([u0, (1 - v[..., 2]) * 0.5], axis=-1)
 
