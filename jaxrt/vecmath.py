@@ -57,6 +57,12 @@ def component_max(x: Float[Array, "... k"]) -> Float[Array, "..."]:
     return _fold(jnp.maximum, x)
 
 
+def component_min(x: Float[Array, "... k"]) -> Float[Array, "..."]:
+    """Minimum over the (short, static) last axis, without a reduction (NaN
+    propagates, as in ``jnp.min``)."""
+    return _fold(jnp.minimum, x)
+
+
 def component_any(x: Array) -> Array:
     """``jnp.any(x, axis=-1)`` over a short last axis, without a reduction."""
     return _fold(jnp.logical_or, x)

@@ -52,6 +52,7 @@ from jaxrt.bvh.disks import disk_query
 from jaxrt.bvh.spheres import sphere_query
 from jaxrt.bvh.triangle_list import TriangleList, list_query
 from jaxrt.fusion import materialize
+from jaxrt.vecmath import component_any, component_max, component_min
 
 DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8
@@ -133,8 +134,10 @@ def _slab(lo, hi, origin, inv_dir, t_min, t_max):
     # stays in the plane forever, so that plane does not constrain t.
     t0 = jnp.where(jnp.isnan(t0), -jnp.inf, t0)
     t1 = jnp.where(jnp.isnan(t1), jnp.inf, t1)
-    t_near = jnp.max(jnp.minimum(t0, t1), axis=-1)
-    t_far = jnp.min(jnp.maximum(t0, t1), axis=-1)
+    # Folds, not reductions: each reduction was a kernel of its own on XLA:CPU, and
+    # these two the walk step's slowest (0.91x the query time without them).
+    t_near = component_max(jnp.minimum(t0, t1))
+    t_far = component_min(jnp.maximum(t0, t1))
     # Widen both ends: the far end so grazing rays keep the box, the near end so a
     # triangle whose own t rounds just below the current t_max is not culled.
     t_far = t_far + jnp.abs(t_far) * _FAR_SLACK
@@ -162,7 +165,7 @@ def _pack_rays(bvh, origins, directions, t_min, t_max):
     origins = origins.astype(f32)
     sheared = shear_ray(origins, directions)
     # A zero direction hits nothing: give it an empty interval.
-    degenerate = jnp.all(directions == 0, axis=-1)
+    degenerate = ~component_any(directions != 0)
     t_max = jnp.where(degenerate, -jnp.inf, t_max.astype(f32))
     ints = jnp.stack([_root_row(directions, bvh.n_nodes), sheared.kz], axis=-1).astype(i32)
     return jnp.concatenate(
@@ -566,7 +569,7 @@ def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
     """Rays (n,) sharing one dominant axis against all (already permuted) triangles."""
     n = origins.shape[0]
     tb = tri_blocks.shape[1]
-    t_max = jnp.where(jnp.all(directions == 0, axis=-1), -jnp.inf, t_max)
+    t_max = jnp.where(component_any(directions != 0), t_max, -jnp.inf)
     ray = shear_ray(origins, directions)
     # Broadcast every ray of the block against every triangle of a chunk: (n * tb).
     rep = lambda a: jnp.repeat(a, tb, axis=0)  # noqa: E731

@@ -106,7 +106,7 @@ def _chunk_query(tl: TriangleList, origins, directions, t_min, t_max, any_hit: b
     ray = shear_ray(origins, directions)
     # A zero direction hits nothing (NaN shear already makes every t invalid; the
     # explicit empty interval keeps that independent of NaN comparisons).
-    t_max = jnp.where(jnp.all(directions == 0, axis=-1), -jnp.inf, t_max)
+    t_max = jnp.where(component_any(directions != 0), t_max, -jnp.inf)
     # Each ray's setup (and whatever made the ray: a shadow ray's offset origin) once
     # per ray, not once per triangle inside the (triangles, rays) test: Cornell-box
     # shadow rays took half the time.

@@ -179,7 +179,7 @@ def pdf_bilinear_2d(dist: Bilinear2D, point: Float[ArrayLike, "n 2"]) -> Float[A
     ``(x, y)``; 0 outside [0, 1]^2."""
     rows, cols = dist.shape
     p = jnp.asarray(point, jnp.float32)
-    inside = jnp.all((p >= 0) & (p <= 1), axis=-1)
+    inside = (p[:, 0] >= 0) & (p[:, 0] <= 1) & (p[:, 1] >= 0) & (p[:, 1] <= 1)
     gx = p[:, 0] * (cols - 1)
     c = jnp.clip(jnp.floor(gx).astype(jnp.int32), 0, cols - 2)
     s = jnp.clip(gx - c, 0.0, 1.0)
