@@ -175,6 +175,30 @@ def test_mis_weights_sum_to_one_and_detach():
         np.testing.assert_array_equal(np.asarray(w_bsdf)[np.asarray(p_nee == 0)], 1.0)
 
 
+def test_mis_weights_are_their_heuristics():
+    import jax.numpy as jnp
+
+    p = np.array([0.5, 2.0, 1.0, 3.0], np.float32)
+    q = np.array([1.5, 2.0, 1e-3, 0.25], np.float32)
+    expected = {
+        "bsdf": (np.zeros(4), np.ones(4)),
+        "nee": (np.ones(4), np.zeros(4)),
+        "uniform": (np.full(4, 0.5), np.full(4, 0.5)),
+        "balance": (p / (p + q), q / (p + q)),
+        # Ties (p == q) go to NEE.
+        "max": ((p >= q).astype(float), (q > p).astype(float)),
+    }
+    for beta in (2.0, 3.5):
+        expected[f"power {beta}"] = (p**beta / (p**beta + q**beta), q**beta / (p**beta + q**beta))
+    for name, (w_nee, w_bsdf) in expected.items():
+        mode, beta = (name.split() + ["2"])[:2]
+        mode, beta = jnp.asarray(MIS_MODES.index(mode)), jnp.float32(float(beta))
+        got_nee = strategies.mis_weight(mode, beta, jnp.asarray(p), jnp.asarray(q), True)
+        got_bsdf = strategies.mis_weight(mode, beta, jnp.asarray(q), jnp.asarray(p), False)
+        np.testing.assert_allclose(np.asarray(got_nee), w_nee, rtol=1e-6, err_msg=name)
+        np.testing.assert_allclose(np.asarray(got_bsdf), w_bsdf, rtol=1e-6, err_msg=name)
+
+
 def test_hard_cases_stay_finite():
     """Grazing views, near-zero roughness, IOR 1 glass, a light inside an object."""
     scene = {

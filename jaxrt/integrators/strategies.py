@@ -53,6 +53,7 @@ from jaxrt.vecmath import component_max, component_sum
 MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
 SELECTION_MODES = ("power", "uniform", "uniform_emitter")
+_BSDF, _NEE, _UNIFORM, _BALANCE, _POWER, _MAX = range(len(MIS_MODES))
 
 
 def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax.Array, this_is_nee: bool) -> jax.Array:
@@ -68,21 +69,22 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     # Double where: 0/0 cannot arise in the selected branch, and gradients stay finite.
     total = p_this + p_other
     balance = p_this / jnp.where(total > 0, total, 1.0)
-    pt = jnp.power(jnp.maximum(p_this, 0.0), beta)
-    po = jnp.power(jnp.maximum(p_other, 0.0), beta)
-    power = pt / jnp.where(pt + po > 0, pt + po, 1.0)
+
+    def power():
+        pt = jnp.power(jnp.maximum(p_this, 0.0), beta)
+        po = jnp.power(jnp.maximum(p_other, 0.0), beta)
+        return pt / jnp.where(pt + po > 0, pt + po, 1.0)
+
+    # The two powers only under the power heuristic: XLA:CPU's pow is as costly as
+    # the rest of the weight fifteen times over (0.11 against 0.007 ms for 8192
+    # lanes, and three weights per path vertex).  Likewise a chain of selects on the
+    # mode, not a stack of every mode's weight and a gather from it.
+    power_weight = jax.lax.cond(mode == _POWER, power, lambda: jnp.zeros_like(p_this))
     wins = p_this >= p_other if this_is_nee else p_this > p_other
-    by_mode = jnp.stack(
-        [
-            jnp.full_like(p_this, 0.0 if this_is_nee else 1.0),  # bsdf only
-            jnp.full_like(p_this, 1.0 if this_is_nee else 0.0),  # nee only
-            jnp.full_like(p_this, 0.5),  # uniform
-            balance,
-            power,
-            wins.astype(p_this.dtype),  # max
-        ]
-    )
-    w = jnp.take(by_mode, mode, axis=0)
+    w = jnp.where(mode == _BALANCE, balance, jnp.where(mode == _POWER, power_weight, wins.astype(p_this.dtype)))
+    w = jnp.where(mode == _UNIFORM, 0.5, w)
+    w = jnp.where(mode == _BSDF, 0.0 if this_is_nee else 1.0, w)
+    w = jnp.where(mode == _NEE, 1.0 if this_is_nee else 0.0, w)
     # A path only this technique can produce gets weight 1 under every mode, so
     # every mode is unbiased (``bsdf`` still uses NEE for point lights, which BSDF
     # sampling can never hit).
