@@ -103,8 +103,10 @@ def atan2(y: Array, x: Array) -> Array:
 
 def acos(c: Array) -> Array:
     """``jnp.arccos(c)`` for c in [-1, 1], as ``atan2(sqrt((1 - c)(1 + c)), c)`` (see
-    :func:`atan2`); within 4e-7 rad of the exact value, accurate near +-1 too."""
-    return atan2(jnp.sqrt((1 - c) * (1 + c)), c)
+    :func:`atan2`); within 4e-7 rad of the exact value, accurate near +-1 too.  At
+    +-1 exactly the gradient is 0 (:func:`safe_sqrt`), where the true one, and
+    ``jnp.arccos``'s, is infinite: a spot lit exactly on its axis stays finite."""
+    return atan2(safe_sqrt((1 - c) * (1 + c)), c)
 
 
 def dot(a: Float[Array, "... 3"], b: Float[Array, "... 3"]) -> Float[Array, "..."]:

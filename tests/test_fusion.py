@@ -78,7 +78,7 @@ def test_atan2_and_acos_equal_numpy_to_float32_rounding():
     np.testing.assert_allclose(np.asarray(jax.jit(acos)(c)), np.arccos(c.astype(np.float64)), rtol=0, atol=4e-7)
 
 
-def test_atan2_gradient_matches_finite_differences_in_float64():
+def test_atan2_and_acos_gradients_match_finite_differences_and_the_derivative():
     with jax.enable_x64(True):
         g = jax.grad(lambda p: atan2(p[0], p[1]))
         for p in ([0.3, -0.7], [-2.0, 0.1], [1e-3, 5.0], [-0.4, -0.4]):
@@ -88,6 +88,11 @@ def test_atan2_gradient_matches_finite_differences_in_float64():
             np.testing.assert_allclose(np.asarray(g(p)), np.asarray(fd), rtol=1e-7)
         # At the origin the gradient is finite (jnp.arctan2's is NaN).
         assert np.all(np.isfinite(np.asarray(g(jnp.zeros(2)))))
+        # acos: -1 / sqrt(1 - c^2) inside, finite (0) at the ends.
+        ga = jax.grad(acos)
+        for c in (0.3, -0.8, 0.999):
+            np.testing.assert_allclose(float(ga(jnp.float64(c))), -1 / np.sqrt(1 - c * c), rtol=1e-7)
+        assert np.isfinite(float(ga(jnp.float64(1.0)))) and np.isfinite(float(ga(jnp.float64(-1.0))))
 
 
 def test_first_minimum_is_argmin_with_its_ties():
