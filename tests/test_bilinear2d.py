@@ -8,6 +8,7 @@ bins are the patches split in 2 x 2, which also tests the shape inside a patch.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -92,6 +93,20 @@ def test_peaked_grid_chi2_and_zero_regions_never_sampled():
     # The four patches around the peak hold almost all the mass.
     near = (np.abs(p[:, 0] - 6 / 16) < 1 / 16) & (np.abs(p[:, 1] - 4 / 8) < 1 / 8)
     assert near.mean() > 0.99
+
+
+def test_even_rows_density_equals_the_searched_one():
+    values = np.random.default_rng(7).random((9, 6)) + 0.1
+    dist = build_bilinear_2d(values)
+    assert dist.even_rows and not build_bilinear_2d(values, [0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 1.0]).even_rows
+    searched = dataclasses.replace(dist, even_rows=False)
+    rows = np.linspace(0, 1, 9)
+    # Random points, points on every knot row and just either side of it, the edges.
+    y = np.concatenate([np.random.default_rng(8).random(2000), rows, np.nextafter(rows, -1), np.nextafter(rows, 2)])
+    pts = np.stack([np.random.default_rng(9).random(y.size), np.clip(y, -0.1, 1.1)], -1).astype(np.float32)
+    pts = np.concatenate([pts, [[0.5, -1e-3], [0.5, 1.001], [-1e-3, 0.5]]]).astype(np.float32)
+    got, want = np.asarray(pdf_jit(dist, jnp.asarray(pts))), np.asarray(pdf_jit(searched, jnp.asarray(pts)))
+    np.testing.assert_allclose(got, want, rtol=2e-6, atol=0)
 
 
 def test_uniform_fallback_and_exact_normalisation():

@@ -57,12 +57,16 @@ class Bilinear2D:
     - `strips`: the :class:`DiscreteDistribution` over the R - 1 strips.
     - `prefix`: (R, C) float32 integrals of each knot row's interpolant along x from 0
       to ``x_c`` (so ``prefix[r, -1]`` is row r's integral).
+    - `even_rows`: static, whether the knot rows are evenly spaced (``r / (R - 1)``,
+      as in Mitsuba's environment-map layout): :func:`pdf_bilinear_2d` then finds a
+      point's strip by a product instead of a binary search of `row_y`.
     """
 
     values: Float[Array, "R C"]
     row_y: Float[Array, " R"]
     strips: DiscreteDistribution
     prefix: Float[Array, "R C"]
+    even_rows: bool = dataclasses.field(default=False, metadata=dict(static=True))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -109,6 +113,7 @@ def build_bilinear_2d(values: ArrayLike, row_y: ArrayLike | None = None) -> Bili
         row_y=jnp.asarray(y, jnp.float32),
         strips=build_discrete(strip_mass),
         prefix=jnp.asarray(prefix / total, jnp.float32),
+        even_rows=bool(np.array_equal(y, np.linspace(0.0, 1.0, rows))),
     )
 
 
@@ -183,9 +188,17 @@ def pdf_bilinear_2d(dist: Bilinear2D, point: Float[ArrayLike, "n 2"]) -> Float[A
     gx = p[:, 0] * (cols - 1)
     c = jnp.clip(jnp.floor(gx).astype(jnp.int32), 0, cols - 2)
     s = jnp.clip(gx - c, 0.0, 1.0)
-    r = jnp.clip(jnp.searchsorted(dist.row_y, p[:, 1], side="right").astype(jnp.int32) - 1, 0, rows - 2)
-    y0, y1 = dist.row_y[r], dist.row_y[r + 1]
-    t = jnp.clip((p[:, 1] - y0) / (y1 - y0), 0.0, 1.0)
+    if dist.even_rows:
+        # The interpolant is continuous, so a point that rounds onto the neighbouring
+        # strip at a knot row gets the same density.  (The binary search below was a
+        # loop of nine trips, twice per path vertex of an environment-lit scene.)
+        gy = p[:, 1] * (rows - 1)
+        r = jnp.clip(jnp.floor(gy).astype(jnp.int32), 0, rows - 2)
+        t = jnp.clip(gy - r, 0.0, 1.0)
+    else:
+        r = jnp.clip(jnp.searchsorted(dist.row_y, p[:, 1], side="right").astype(jnp.int32) - 1, 0, rows - 2)
+        y0, y1 = dist.row_y[r], dist.row_y[r + 1]
+        t = jnp.clip((p[:, 1] - y0) / (y1 - y0), 0.0, 1.0)
     f = dist.values
     top = (1 - s) * f[r, c] + s * f[r, c + 1]
     bottom = (1 - s) * f[r + 1, c] + s * f[r + 1, c + 1]
