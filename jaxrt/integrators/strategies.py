@@ -53,7 +53,7 @@ from jaxrt.vecmath import component_max, component_sum
 MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
 SELECTION_MODES = ("power", "uniform", "uniform_emitter")
-_BSDF, _NEE, _UNIFORM, _BALANCE, _POWER, _MAX = range(len(MIS_MODES))
+_BSDF, _NEE, _UNIFORM, _BALANCE, _POWER = (MIS_MODES.index(m) for m in ("bsdf", "nee", "uniform", "balance", "power"))
 
 
 def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax.Array, this_is_nee: bool) -> jax.Array:

@@ -256,13 +256,31 @@ def _bilinear(image: Array, uv: Array, rows_span_poles: bool = False) -> Array:
     return top * (1 - fy) + bottom * fy
 
 
+def _map_uv(env: EnvironmentMap, d: Array) -> tuple[Array, Array]:
+    """Map-frame directions and their (u, v), as buffers: XLA would copy the whole
+    chain that makes `d` (for NEE: the map's sampling, sin, cos, atan2) into each of
+    the texel gathers of the lookup and of the density."""
+    dm = _to_map(env, d)
+    return materialize((dm, direction_to_uv(dm, env.convention)))
+
+
+def _radiance_at(env: EnvironmentMap, uv: Array) -> Array:
+    return _bilinear(env.image, uv, rows_span_poles=env.convention == "mitsuba") * env.scale
+
+
+def _pdf_at(env: EnvironmentMap, dm: Array, uv: Array) -> Array:
+    norm = jnp.sqrt(dot(dm, dm))
+    # sin(theta) from the direction itself: exact near the poles, unlike sin(pi v).
+    sin_theta = jnp.sqrt(dm[..., 0] ** 2 + dm[..., 2] ** 2) / norm
+    ok = sin_theta > 0
+    pdf_uv = pdf_bilinear_2d(env.dist, _to_knot_frame(env, uv))
+    return jnp.where(ok, pdf_uv / ((2 * math.pi**2) * jnp.where(ok, sin_theta, 1.0)), 0.0)
+
+
 def env_radiance(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, "n 3"]:
     """Radiance (n, 3), W / (sr m^2), arriving along world directions `d` (from the
     environment towards the scene, looked up at the direction `d` points to)."""
-    # One buffer for (u, v): XLA would copy the whole chain that makes the direction
-    # (for NEE: the map's sampling, sin, cos, atan2) into each of the four texel gathers.
-    uv = materialize(direction_to_uv(_to_map(env, d), env.convention))
-    return _bilinear(env.image, uv, rows_span_poles=env.convention == "mitsuba") * env.scale
+    return _radiance_at(env, _map_uv(env, d)[1])
 
 
 def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n"]:
@@ -275,14 +293,7 @@ def env_pdf(env: EnvironmentMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, " n
     = 2 pi^2 sin(theta) du dv``, hence ``pdf_omega = pdf_uv / (2 pi^2 sin(theta))``.
     At the poles (sin(theta) = 0, a set of measure zero) the density is 0.
     """
-    dm = _to_map(env, d)
-    uv = direction_to_uv(dm, env.convention)
-    norm = jnp.sqrt(dot(dm, dm))
-    # sin(theta) from the direction itself: exact near the poles, unlike sin(pi v).
-    sin_theta = jnp.sqrt(dm[..., 0] ** 2 + dm[..., 2] ** 2) / norm
-    ok = sin_theta > 0
-    pdf_uv = pdf_bilinear_2d(env.dist, materialize(_to_knot_frame(env, uv)))  # as in env_radiance
-    return jnp.where(ok, pdf_uv / ((2 * math.pi**2) * jnp.where(ok, sin_theta, 1.0)), 0.0)
+    return _pdf_at(env, *_map_uv(env, d))
 
 
 def sample_env(
@@ -297,12 +308,14 @@ def sample_env(
 
     **Returns:** ``(direction, radiance, pdf)``: (n, 3) unit world directions, (n, 3)
     radiance arriving along them (W / (sr m^2)), and (n,) density per steradian,
-    equal to :func:`env_pdf` of the returned directions (it is computed by it, so
-    the two agree bit for bit even on pixel boundaries).
+    equal to :func:`env_pdf` of the returned directions (it is computed the same
+    way from them, so the two agree bit for bit even on pixel boundaries).
     """
     knot_uv, _ = sample_bilinear_2d(env.dist, u)
     u_map = jnp.mod(knot_uv[:, 0] + _half_texel(env), 1.0)
     # v = 0 exactly would be the pole itself (density 0); keep it a hair inside.
     uv = jnp.stack([jnp.minimum(u_map, _ONE_MINUS_EPS), jnp.maximum(knot_uv[:, 1], 1e-7)], axis=-1)
-    d = materialize(mat_vec(env.to_world, uv_to_direction(uv, env.convention)))
-    return d, env_radiance(env, d), env_pdf(env, d)
+    d = mat_vec(env.to_world, uv_to_direction(uv, env.convention))
+    # The lookup's (u, v) once for the radiance and the density (as env_pdf computes it).
+    dm, uv_d = _map_uv(env, d)
+    return d, _radiance_at(env, uv_d), _pdf_at(env, dm, uv_d)
