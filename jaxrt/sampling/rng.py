@@ -147,5 +147,10 @@ class Streams:
         if dim > 2:
             raise ValueError("Streams.uniforms draws at most 2 numbers per lane")
         stream = jnp.asarray(bounce, jnp.int32) * N_PURPOSES + int(purpose)
-        row = self.table[jnp.clip(stream, 0, self.table.shape[0] - 1)]
-        return _draw(row[..., 0], row[..., 1], pixels, sample, dim, None)
+        row = jnp.clip(stream, 0, self.table.shape[0] - 1)
+        # The lanes' keys as buffers of their own: fused into the hash's loop, the
+        # table gather made XLA:CPU emit it as a scalar loop, twice as slow as the
+        # vectorised hash (0.11 against 0.06 ms per 8192 lanes, one core); furnace
+        # vertices 0.93-0.95x, cornell-box and envmap-sun 0.97-1.0x (2026-12-18).
+        k0, k1 = materialize((self.table[row, 0], self.table[row, 1]))
+        return _draw(k0, k1, pixels, sample, dim, None)
