@@ -1,5 +1,8 @@
 """Command line: ``jaxrt render SCENE [--spp N] [--seed S] [--out FILE] ...``.
 
+Compiled programs are kept on disk between runs (:mod:`jaxrt.compile_cache`;
+``JAXRT_CACHE_DIR`` picks the folder, empty turns it off).
+
 Bad input (a malformed scene, a missing mesh, a bad option) prints one line naming
 the file, the key and what was expected, and exits with status 2, no traceback.
 """
@@ -52,7 +55,12 @@ def _assignment(text: str) -> tuple[str, object]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="jaxrt", description="A JAX research renderer.")
+    parser = argparse.ArgumentParser(
+        prog="jaxrt",
+        description="A JAX research renderer.",
+        epilog="Compiled programs are cached in ~/.cache/jaxrt/xla (JAXRT_CACHE_DIR=DIR picks another "
+        "folder, JAXRT_CACHE_DIR= turns the cache off), so a scene compiles once, not in every run.",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a scene to an image", description="Render a YAML scene.")
     r.add_argument("scene", help="scene file (YAML, see docs/scene-format.md)")
@@ -135,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     from jaxrt.errors import JaxrtInputError
 
     args = _parser().parse_args(argv)
+    from jaxrt.compile_cache import enable_compile_cache
+
+    enable_compile_cache()
     try:
         if args.command == "render":
             return _render(args)

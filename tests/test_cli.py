@@ -166,21 +166,34 @@ def test_set_overrides_a_scene_key(tmp_path, capsys):
 
 
 def test_console_script_renders_the_cornell_box(tmp_path):
-    """The installed entry point, as a user runs it."""
+    """The installed entry point, as a user runs it; run again, it loads the render
+    pass from the compilation cache (jaxrt/compile_cache.py) the first run wrote,
+    and writes the same image."""
     script = Path(sys.executable).parent / "jaxrt"
     assert script.is_file(), f"no console script at {script}; is jaxrt installed (pip install -e .)?"
-    out = tmp_path / "tmp.png"
-    proc = subprocess.run(
-        [str(script), "render", str(SCENES / "cornell-box.yaml"), "--width", "16", "--height", "16",
-         "--spp", "1", "--out", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    assert "Traceback" not in proc.stdout + proc.stderr
-    assert f"wrote {out}: 16x16, 1 spp" in proc.stderr
-    with Image.open(out) as image:
-        assert image.size == (16, 16)
-        assert np.asarray(image).max() > 0
+    cache = tmp_path / "cache"
+    images = []
+    for run_index in range(2):
+        out = tmp_path / f"tmp{run_index}.png"
+        # JAX_LOG_COMPILES makes JAX log each persistent-cache hit as a warning.
+        env = dict(os.environ, JAXRT_CACHE_DIR=str(cache), JAX_LOG_COMPILES="1" if run_index else "0")
+        proc = subprocess.run(
+            [str(script), "render", str(SCENES / "cornell-box.yaml"), "--width", "16", "--height", "16",
+             "--spp", "1", "--out", str(out), "--quiet"],
+            capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env,
+        )  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        assert "Traceback" not in proc.stdout + proc.stderr
+        assert f"wrote {out}: 16x16, 1 spp" in proc.stderr
+        with Image.open(out) as image:
+            assert image.size == (16, 16)
+            images.append(np.asarray(image))
+        if run_index == 0:
+            assert list(cache.glob("jit__refill_pass-*-cache")), sorted(p.name for p in cache.iterdir())
+        else:
+            assert "Persistent compilation cache hit for 'jit__refill_pass'" in proc.stderr, proc.stderr[-2000:]
+    assert images[0].max() > 0
+    np.testing.assert_array_equal(images[1], images[0])
 
 
 # --------------------------------------------------------------------------------------
