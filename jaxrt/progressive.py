@@ -144,7 +144,11 @@ def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float
     pass also depends on the path-slot count in force (PATH_SLOTS), a static value."""
     leaves, tree = jax.tree_util.tree_flatten((scene, args))
     slots = path_refill.PATH_SLOTS if _uses_refill(spec) else None
-    cache_key = (spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves), jax.local_device_count(), slots)
+    # PATHS_PER_SLOT sizes a splatting film's item buffer, so it is part of the program.
+    cache_key = (
+        spec, tree, tuple((x.shape, str(x.dtype)) for x in leaves), jax.local_device_count(), slots,
+        path_refill.PATHS_PER_SLOT,
+    )  # fmt: skip
     if cache_key in _compiled:
         return _compiled[cache_key], 0.0
     start = time.perf_counter()
@@ -213,7 +217,8 @@ def render(
     if refill:
         # Path tracing runs several samples per call so that its path slots stay busy
         # (see jaxrt.integrators.path_refill); other integrators one per call.
-        chunk = samples_per_call(spec, jax.local_device_count())
+        paths = None if seconds is None else path_refill.PATHS_PER_SLOT_TIMED
+        chunk = samples_per_call(spec, jax.local_device_count(), paths_per_slot=paths)
         run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), jnp.int32(1), total, total_sq))
     else:
         chunk = 1

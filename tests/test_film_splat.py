@@ -143,14 +143,18 @@ def test_loader_checks_filter_method():
     assert box.spec.camera.filter_method == "importance"
 
 
-def test_slot_refill_splats_what_the_full_batch_schedule_splats():
+def test_slot_refill_splats_what_the_full_batch_schedule_splats(monkeypatch):
     """The slot-refill schedule splats its ended paths after the loop, from a buffer
     of estimates by work item, with shifted slices instead of a scatter per path
     (jaxrt/integrators/path_refill.py, _splat_items).  Both films, first and second
     order, equal the per-sample scatter of the full-batch schedule (film_splat
     .accumulate) up to float32 summation order, at the image border too (a 10 x 8
     film with a 5 x 5 footprint), with tiny slot counts and an spp that needs
-    several blocks, the last one partial."""
+    several blocks, the last one partial.  The second slot count also splats its
+    buffer in chunks of 48 items (path_refill.SPLAT_CHUNK), which cut samples'
+    footprints across chunks (80 pixels a sample) and leave the last block's
+    last chunk part-filled."""
+    from jaxrt.integrators import path_refill
     from jaxrt.integrators.path_refill import path_film, samples_per_call
     from jaxrt.progressive import _sample_pass
 
@@ -177,8 +181,13 @@ def test_slot_refill_splats_what_the_full_batch_schedule_splats():
     for sample in range(spp):
         first, second, _ = passes(cs.scene, cs.spec, key, jnp.int32(sample), first, second)
     assert float(first[:, 3].min()) > 0  # every pixel, corners included, got weight
-    for slots in (2, 4):
-        assert samples_per_call(cs.spec, jax.local_device_count(), slots) < spp  # several blocks
+    for slots, chunk in ((1, None), (2, 48)):
+        block = samples_per_call(cs.spec, jax.local_device_count(), slots)
+        assert block < spp  # several blocks
+        if chunk is not None:
+            monkeypatch.setattr(path_refill, "SPLAT_CHUNK", chunk)
+            # several chunks a block, and the last block's last chunk part-filled
+            assert block * n > chunk and (spp % block) * n % chunk != 0
         f1, f2, _ = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, key, 0, spp, slots)
         np.testing.assert_allclose(np.asarray(f1), np.asarray(first), rtol=2e-5, atol=1e-6)
         np.testing.assert_allclose(np.asarray(f2), np.asarray(second), rtol=2e-5, atol=1e-6)

@@ -50,11 +50,24 @@ from jaxrt.scene.compile import Scene, SceneSpec
 # 32768 slots all ran within the machine's noise of each other
 # (experiments/bench_path.py --sweep-slots); 8192 keeps memory modest.
 PATH_SLOTS = 8192
-PATHS_PER_SLOT = 16
+# Paths per slot per call.  Each call ends with its own tail, and the tail of an
+# unbounded, Russian-roulette-ended scene is long: with 16, a 64-spp furnace render
+# (four calls) kept only 58 % of its lane-slots busy, with 64 (one call) 85 %, and
+# rendered in 0.70x the time; cornell-box 0.92 -> 0.98 busy, 0.87x; glass-caustic
+# 0.83 -> 0.95, envmap-sun 0.87 -> 0.95 (2026-12-18; 128 gained nothing more).  A
+# time budget (``render(seconds=...)``) takes calls of PATHS_PER_SLOT_TIMED, so it
+# runs over by a shorter call.
+PATHS_PER_SLOT = 64
+PATHS_PER_SLOT_TIMED = 16
 # A splatting film adds each ended path to (2 n + 1)^2 pixels.  Scattering that per
 # iteration (11 channels x 25 pixels per ended path) cost as much as the shading on
 # the CPU, so ended paths only store their estimate at their work item, and the
-# list is splatted after the loop by shifted slices of that buffer.
+# list is splatted after the loop by shifted slices of that buffer, SPLAT_CHUNK
+# items at a time: the pass's sums over a chunk stay in cache, and a part-filled
+# buffer splats only its filled chunks.  One pass over 524288 items took 58 ms,
+# four chunks of 131072 42 ms, and 300000 items of that buffer 64 vs 31 ms
+# (thinlens, 2026-12-18; chunks of 65536 the same, of 262144 slower).
+SPLAT_CHUNK = 131072
 
 _LOCAL = Tracer(
     closest_hit=functools.partial(closest_hit, shard=False),
@@ -71,10 +84,40 @@ def slots_for(spec: SceneSpec, devices: int, slots: int | None = None) -> int:
     return int(min(slots, 1 << max(share - 1, 1).bit_length()))
 
 
-def samples_per_call(spec: SceneSpec, devices: int, slots: int | None = None) -> int:
-    """Samples per pixel per call that give each slot about PATHS_PER_SLOT paths."""
+def samples_per_call(spec: SceneSpec, devices: int, slots: int | None = None, paths_per_slot: int | None = None) -> int:
+    """Samples per pixel per call that give each slot about `paths_per_slot` paths
+    (default PATHS_PER_SLOT)."""
     k = slots_for(spec, devices, slots)
-    return max(1, -(-PATHS_PER_SLOT * k * max(devices, 1) // (spec.width * spec.height)))
+    paths = PATHS_PER_SLOT if paths_per_slot is None else paths_per_slot
+    return max(1, -(-paths * k * max(devices, 1) // (spec.width * spec.height)))
+
+
+def _splat_buffer_size(max_count: int) -> int:
+    """Items the estimate buffer holds: `max_count` rounded up to whole SPLAT_CHUNKs."""
+    if max_count <= SPLAT_CHUNK:
+        return max_count
+    return -(-max_count // SPLAT_CHUNK) * SPLAT_CHUNK
+
+
+def _splat_buffer(scene: Scene, spec: SceneSpec, key, sample0, first, count, estimates):
+    """:func:`_splat_items` of the whole estimate buffer, one SPLAT_CHUNK at a time
+    and only as many chunks as `count` fills.  Splatting is linear in the sources,
+    so the chunks' films add up to the whole buffer's."""
+    size = estimates.shape[0]
+    chunk = min(size, SPLAT_CHUNK)
+    if chunk == size:
+        return _splat_items(scene, spec, key, sample0, first, count, estimates)
+
+    def one(c, films):
+        at = c * chunk
+        part = lax.dynamic_slice_in_dim(estimates, at, chunk)
+        out = _splat_items(scene, spec, key, sample0, first + at, jnp.minimum(count - at, chunk), part)
+        return films[0] + out[0], films[1] + out[1]
+
+    c1, c2 = film_channels(spec.camera)
+    n_pix = spec.width * spec.height
+    zero = (jnp.zeros((n_pix, c1), jnp.float32), jnp.zeros((n_pix, c2), jnp.float32))
+    return lax.fori_loop(0, (count + chunk - 1) // chunk, one, zero)
 
 
 def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, estimates):
@@ -174,7 +217,7 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
         if splat:
             # film holds the estimates by work item until the loop is done.
             item = (state.sample - sample0) * n_pix + state.pixel - first
-            film = film.at[jnp.where(ended, item, max_count)].set(state.radiance, mode="drop")
+            film = film.at[jnp.where(ended, item, film.shape[0])].set(state.radiance, mode="drop")
         else:
             film, film_sq = accumulate(
                 scene.camera, spec.camera, film, film_sq, state.pixel, None, state.radiance, ended
@@ -192,13 +235,14 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
     c1, c2 = film_channels(spec.camera)
     i0 = jnp.int32(0)
     if splat:
-        zeros1, zeros2 = jnp.zeros((max_count, 3), jnp.float32), jnp.zeros((0, c2), jnp.float32)
+        zeros1 = jnp.zeros((_splat_buffer_size(max_count), 3), jnp.float32)
+        zeros2 = jnp.zeros((0, c2), jnp.float32)
     else:
         zeros1, zeros2 = jnp.zeros((n_pix, c1), jnp.float32), jnp.zeros((n_pix, c2), jnp.float32)
     carry = (fresh(lane, lane < count), zeros1, zeros2, jnp.int32(slots), i0, i0, i0, i0)
     _, film, film_sq, _, rays, rr_dead, vertices, iterations = lax.while_loop(cond, body, carry)
     if splat:
-        film, film_sq = _splat_items(scene, spec, key, sample0, first, count, film)
+        film, film_sq = _splat_buffer(scene, spec, key, sample0, first, count, film)
     # Lane utilisation = vertices / (iterations * slots): the share of shaded lanes
     # that held a live path.
     counters = {"rays": rays, "rr_terminated": rr_dead, "vertices": vertices, "lane_slots": iterations * slots}
