@@ -571,21 +571,20 @@ def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
     tb = tri_blocks.shape[1]
     t_max = jnp.where(component_any(directions != 0), t_max, -jnp.inf)
     ray = shear_ray(origins, directions)
-    # Broadcast every ray of the block against every triangle of a chunk: (n * tb).
-    rep = lambda a: jnp.repeat(a, tb, axis=0)  # noqa: E731
-    ray_r = ShearedRay(kz=None, origin=rep(ray.origin), shear=rep(ray.shear))
-    tmin_r, tmax_r = rep(t_min), rep(t_max)
+    # Every ray of the block against every triangle of a chunk, (n, tb), by
+    # broadcasting (copies made by repeat and tile cost a quarter of the time).
+    ray_b = ShearedRay(kz=None, origin=ray.origin[:, None], shear=ray.shear[:, None])
+    tmin_b, tmax_b = t_min[:, None], t_max[:, None]
 
     def body(carry, xs):
         t, prim, b1, b2 = carry
         chunk, base = xs
-        tri = jnp.tile(chunk, (n, 1))
-        hit, th, h1, h2 = intersect_triangles(tri, ray_r, tmin_r, tmax_r)
-        th = jnp.where(hit, th, jnp.inf).reshape(n, tb)
+        hit, th, h1, h2 = intersect_triangles(chunk[None], ray_b, tmin_b, tmax_b)
+        th = jnp.where(hit, th, jnp.inf)
         j = jnp.argmin(th, axis=1)  # first index among equal minima
         tj = jnp.take_along_axis(th, j[:, None], axis=1)[:, 0]
-        h1 = jnp.take_along_axis(h1.reshape(n, tb), j[:, None], axis=1)[:, 0]
-        h2 = jnp.take_along_axis(h2.reshape(n, tb), j[:, None], axis=1)[:, 0]
+        h1 = jnp.take_along_axis(h1, j[:, None], axis=1)[:, 0]
+        h2 = jnp.take_along_axis(h2, j[:, None], axis=1)[:, 0]
         better = tj < t  # strict: an earlier chunk keeps ties
         return (
             jnp.where(better, tj, t),

@@ -132,7 +132,9 @@ def intersect_triangles(
     **Arguments:**
 
     - `tri`: (n, 9) vertices v0, v1, v2, each already in its ray's (kx, ky, kz)
-      order (rows of :func:`permuted_triangles` block ``ray.kz``).
+      order (rows of :func:`permuted_triangles` block ``ray.kz``).  Leading axes
+      broadcast: (1, m, 9) triangles against rays of (n, 1, 3) and (n, 1) test every
+      pair, (n, m) results.
     - `ray`: the rays' :class:`ShearedRay`.
     - `t_min`, `t_max`: (n,): hits with ``t_min <= t < t_max`` count.
 
@@ -140,7 +142,7 @@ def intersect_triangles(
     and the barycentric weights of v1 and v2 (v0's is ``1 - b1 - b2``).
     """
     u, v, w, big_t = edge_functions(
-        [tri[:, c] for c in range(9)], [ray.origin[:, c] for c in range(3)], [ray.shear[:, c] for c in range(3)]
+        [tri[..., c] for c in range(9)], [ray.origin[..., c] for c in range(3)], [ray.shear[..., c] for c in range(3)]
     )
     u, v, w, big_t = materialize((u, v, w, big_t))
     inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
