@@ -572,7 +572,8 @@ def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
     t_max = jnp.where(component_any(directions != 0), t_max, -jnp.inf)
     ray = shear_ray(origins, directions)
     # Every ray of the block against every triangle of a chunk, (n, tb), by
-    # broadcasting (copies made by repeat and tile cost a quarter of the time).
+    # broadcasting (repeated and tiled copies took a fifth more time: 4.02 against
+    # 3.35 s for 4000 rays and 5856 triangles, compile included).
     ray_b = ShearedRay(kz=None, origin=ray.origin[:, None], shear=ray.shear[:, None])
     tmin_b, tmax_b = t_min[:, None], t_max[:, None]
 
