@@ -1,9 +1,9 @@
-"""The BVH walk's tail phases (jaxrt/bvh/traverse.py): once the batch runs dry, the
-rays still walking move into fewer slots.  Moving them must change no answer: every
-hit, distance and barycentric coordinate is bit-identical to the walk without tail
-phases, for closest-hit and occlusion queries, on batches whose rays take very
-different numbers of steps (some start inside the mesh, some miss its box, some have
-empty intervals)."""
+"""The BVH walk's schedule (jaxrt/bvh/traverse.py): its tail phases (once the batch
+runs dry, the rays still walking move into fewer slots) and its node visits per
+step.  Neither may change an answer: every hit, distance and barycentric coordinate
+is bit-identical to the plain walk, for closest-hit and occlusion queries, on
+batches whose rays take very different numbers of steps (some start inside the
+mesh, some miss its box, some have empty intervals)."""
 
 from __future__ import annotations
 
@@ -30,11 +30,11 @@ def batch():
     return bvh_from_triangles(tris), tris, origins, dirs, t_max
 
 
-def _walk(batch, any_hit, tail):
+def _walk(batch, any_hit, tail, node_visits=None):
     bvh, _, o, d, t_max = batch
     return _traverse(
         bvh, jnp.asarray(o), jnp.asarray(d), jnp.zeros(len(o)), jnp.asarray(t_max),
-        any_hit=any_hit, slots=512, steps_per_refill=4, tail_slots=tail,
+        any_hit=any_hit, slots=512, steps_per_refill=4, tail_slots=tail, node_visits=node_visits,
     )
 
 
@@ -53,3 +53,19 @@ def test_tail_phases_change_no_answer(batch, any_hit, tail):
         hit = np.asarray(plain[1]) >= 0
         np.testing.assert_array_equal(hit, np.asarray(ref.prim) >= 0)
         np.testing.assert_allclose(np.asarray(plain[0])[hit], np.asarray(ref.t)[hit], rtol=1e-6)
+
+
+@pytest.mark.parametrize("any_hit", [False, True], ids=["closest", "occluded"])
+def test_node_visits_per_step_change_no_answer_and_cut_steps(batch, any_hit):
+    """A slot visits a second (third) node in a step when the first queued no leaf:
+    the same answers as one visit per step, in fewer loop trips."""
+    one = _walk(batch, any_hit, (), node_visits=1)
+    trips = [int(one[4])]
+    for visits in (2, 3):
+        more = _walk(batch, any_hit, (), node_visits=visits)
+        for a, b in zip(one[:4], more[:4]):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        trips.append(int(more[4]))
+    # Box tests outnumber triangle tests several times over on this batch, so a
+    # second visit must save trips, and a third more still.
+    assert trips[0] > trips[1] > trips[2], trips

@@ -13,7 +13,9 @@ Per step each slot does up to two things, chosen by its own state:
 - *node*: test the box of the current row; on a hit of an internal node descend to
   the next row, on a hit of a leaf queue the leaf's triangles (as the waiting leaf,
   if triangles of another are still queued), otherwise jump to the miss link.  A
-  slot with a leaf waiting skips this until its current leaf is done.
+  slot with a leaf waiting skips this until its current leaf is done.  A visit that
+  queued no leaf is followed by a second one in the same step
+  (:data:`DEFAULT_NODE_VISITS`).
 
 Doing both in one step (rather than one or the other) cut the refills of a query by
 10-22 % and its time to 0.79-0.98 of the one-or-the-other walk in seven of eight
@@ -29,6 +31,12 @@ their state) into a narrower set of slots and walk on there
 0.5-0.93 of the time (one device, interleaved; 2026-12-17).  The price is a second
 copy of the step in the program: the two queries compiled in about 1.5x the time
 (+1 to +8 s on envmap-sun's BVH, three alternating processes on a loaded machine).
+
+Two node visits per step: an emulation of envmap-sun's walks counted 10-19 box tests
+per ray against 1.4-3.4 triangle tests, so steps were the nodes' to cut.  A second
+visit took envmap-sun's 64-spp render to 0.94x and spot-point's to 0.90x; a third
+cost more than it saved (1.04-1.05x against two); answers bit-identical
+(2026-12-18).
 
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.
@@ -58,6 +66,8 @@ DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8
 # Slot counts of the walk's tail phases, falling (see `_traverse`); () turns them off.
 DEFAULT_TAIL_SLOTS = (128,)
+# Node visits a slot may make per step (see the module docstring).
+DEFAULT_NODE_VISITS = 2
 
 # Slab tests in float32 can reject a box a ray grazes; widening the far distance by
 # a factor 1 + 2 * gamma(3) makes the test conservative (Ize 2013, "Robust BVH Ray Traversal").
@@ -195,11 +205,14 @@ def _where_slots(mask: jax.Array, a: dict, b: dict) -> dict:
     return {name: jnp.where(mask.reshape((-1,) + (1,) * (v.ndim - 1)), a[name], v) for name, v in b.items()}
 
 
-@functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill", "tail_slots"))
-def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill, tail_slots=None):
+@functools.partial(jax.jit, static_argnames=("any_hit", "slots", "steps_per_refill", "tail_slots", "node_visits"))
+def _traverse(
+    bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_per_refill, tail_slots=None, node_visits=None
+):
     n_rays = origins.shape[0]
     k = min(slots, n_rays)
     tail_slots = DEFAULT_TAIL_SLOTS if tail_slots is None else tail_slots
+    node_visits = DEFAULT_NODE_VISITS if node_visits is None else node_visits
     tail_widths = sorted({w for w in tail_slots if w < k}, reverse=True)
     n_tris = bvh.triangles.shape[0] // 3
     n_rows = bvh.nodes.shape[0]
@@ -218,6 +231,10 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
     )
     n_live = jnp.sum(wanted.astype(i32))
     queue = _in_order(wanted, n_rays)
+    # That test was the root's own box test (same box, same interval): a walk
+    # starts at the root's first child, one step sooner (an internal root is
+    # followed by its first child in every ordering).
+    skip_root = (lax.bitcast_convert_type(root[7], i32) == 0).astype(i32)
 
     def load(slot_position):
         """Slot state for queue positions (m,); past the live rays -> an idle slot."""
@@ -228,7 +245,7 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         ints = lax.bitcast_convert_type(row[:, _ROOT:], i32)
         return dict(
             ray=jnp.where(live, ray, n_rays),
-            node=jnp.where(live, ints[:, 0], -1),
+            node=jnp.where(live, ints[:, 0] + skip_root, -1),
             tri=jnp.zeros(m, i32),
             tri_end=jnp.zeros(m, i32),
             pend_start=jnp.zeros(m, i32),
@@ -278,23 +295,27 @@ def _traverse(bvh, origins, directions, t_min, t_max, *, any_hit, slots, steps_p
         pend_start, pend_end = s["pend_start"], s["pend_end"]
         do_node = (node >= 0) & (pend_start >= pend_end)
 
-        def box_test():
+        def box_test(node):
             node_row = bvh.nodes[jnp.clip(node, 0, n_rows - 1)]
             words = lax.bitcast_convert_type(node_row[:, 6:8], i32)
             box_hit = _slab(node_row[:, 0:3], node_row[:, 3:6], o, inv_d, t_min_s, s["t"])
             return box_hit, words[:, 0], words[:, 1]
 
-        def no_box():
+        def no_box(node):
             return jnp.zeros(k, bool), jnp.full(k, -1, i32), jnp.zeros(k, i32)
 
-        box_hit, miss, leaf = lax.cond(jnp.any(do_node), box_test, no_box)
-        is_leaf = leaf != 0
-        enter = do_node & box_hit & is_leaf
-        start = leaf >> LEAF_COUNT_BITS
-        count = leaf & ((1 << LEAF_COUNT_BITS) - 1)
-        pend_start = jnp.where(enter, start, pend_start)
-        pend_end = jnp.where(enter, start + count, pend_end)
-        node = jnp.where(do_node, jnp.where(box_hit & ~is_leaf, node + 1, miss), node)
+        for _ in range(node_visits):
+            box_hit, miss, leaf = lax.cond(jnp.any(do_node), box_test, no_box, node)
+            is_leaf = leaf != 0
+            enter = do_node & box_hit & is_leaf
+            start = leaf >> LEAF_COUNT_BITS
+            count = leaf & ((1 << LEAF_COUNT_BITS) - 1)
+            pend_start = jnp.where(enter, start, pend_start)
+            pend_end = jnp.where(enter, start + count, pend_end)
+            node = jnp.where(do_node, jnp.where(box_hit & ~is_leaf, node + 1, miss), node)
+            # A further visit in the same step, unless this one queued a leaf (there
+            # is one waiting slot) or ended the walk.
+            do_node = do_node & ~enter & (node >= 0)
         # A finished leaf gives way to the waiting one.
         advance = (tri_i >= tri_end) & (pend_start < pend_end)
         tri_i = jnp.where(advance, pend_start, tri_i)
