@@ -234,6 +234,59 @@ def test_hard_cases_stay_finite():
         assert r.image.max() > 0
 
 
+def test_path_loop_tail_phase_changes_no_estimate(monkeypatch):
+    """Under a deep depth limit the slot-refill loop ends in a narrower batch: once no
+    work is left and the live paths fit PATH_TAIL_SLOTS lanes, they move there.  The
+    paths are the same (same rays, vertices and roulette deaths, the same estimate
+    per sample as the full-batch schedule); only fewer lane-slots are spent."""
+    import jax
+
+    from jaxrt.integrators import path_refill
+    from jaxrt.progressive import render_image
+    from jaxrt.sampling.rng import base_key
+
+    scene = _enclosure(0.8, 1.0, "power", "mitsuba", max_depth=40)
+    scene["film"] = {"width": 8, "height": 6, "spp": 3}
+    cs = jaxrt.load_scene(scene)
+    assert cs.spec.max_depth > path_refill.TAIL_MIN_DEPTH
+    spp, slots = 3, 16
+    full = np.asarray(jax.jit(render_image, static_argnums=(1, 3))(cs.scene, cs.spec, base_key(5), spp))
+    runs = {}
+    for tail in (0, 4):
+        monkeypatch.setattr(path_refill, "PATH_TAIL_SLOTS", tail)
+        # A fresh function per setting: jit's trace cache would keep the first one's
+        # module constant.
+        film, _, counters = jax.jit(lambda sc, key: path_refill.path_film(sc, cs.spec, key, 0, spp, slots))(
+            cs.scene, base_key(5)
+        )
+        runs[tail] = {k: int(v) for k, v in counters.items()}
+        np.testing.assert_allclose(np.asarray(film).reshape(full.shape) / spp, full, rtol=1e-5, atol=1e-6)
+    plain, tailed = runs[0], runs[4]
+    for k in ("rays", "vertices", "rr_terminated"):
+        assert plain[k] == tailed[k], (k, plain, tailed)
+    assert tailed["lane_slots"] < plain["lane_slots"], (plain, tailed)
+
+
+def test_narrowed_keeps_the_live_paths_in_order_and_idles_the_rest():
+    """The tail's move into fewer lanes: live lanes first, in order, with all their
+    state; the lanes after them idle even though they hold copies of lane 0 (live
+    here, so a copy that stayed live would shade that path twice)."""
+    import jax.numpy as jnp
+
+    from jaxrt.integrators.path import PathState
+    from jaxrt.integrators.path_refill import narrowed
+
+    n = 8
+    o = jnp.arange(3 * n, dtype=jnp.float32).reshape(n, 3)
+    active = jnp.array([True, False, False, True, False, True, False, False])
+    state = PathState.start(o, -o, 0.0, jnp.arange(n, dtype=jnp.int32), 7, active=active)
+    out = narrowed(state, 4)
+    np.testing.assert_array_equal(np.asarray(out.pixel)[:3], [0, 3, 5])
+    np.testing.assert_array_equal(np.asarray(out.o)[:3], np.asarray(o)[[0, 3, 5]])
+    np.testing.assert_array_equal(np.asarray(out.active), [True, True, True, False])
+    assert out.o.shape == (4, 3) and out.sample.shape == (4,)
+
+
 def test_slot_refill_schedule_equals_the_full_batch_schedule():
     """jaxrt.render (path slots refilled as paths end, several samples per call) and
     render_image (every lane runs to the depth limit, differentiable) compute the same

@@ -59,6 +59,7 @@ from jaxrt.bvh.analytic import WithAnalytic
 from jaxrt.bvh.disks import disk_query
 from jaxrt.bvh.spheres import sphere_query
 from jaxrt.bvh.triangle_list import TriangleList, list_query
+from jaxrt.compaction import in_order
 from jaxrt.fusion import materialize
 from jaxrt.vecmath import component_any, component_max, component_min
 
@@ -192,14 +193,6 @@ def _pack_rays(bvh, origins, directions, t_min, t_max):
     )
 
 
-def _in_order(mask: jax.Array, size: int) -> jax.Array:
-    """Indices (size,) of the true entries of `mask`, in order, then zeros (those
-    past `size` are dropped)."""
-    i32 = jnp.int32
-    at = jnp.where(mask, jnp.cumsum(mask.astype(i32)) - 1, size)
-    return jnp.zeros(size, i32).at[at].set(jnp.arange(mask.shape[0], dtype=i32), mode="drop")
-
-
 def _where_slots(mask: jax.Array, a: dict, b: dict) -> dict:
     """Slot state `a` where `mask` (k,), else `b` (dicts of (k, ...) arrays)."""
     return {name: jnp.where(mask.reshape((-1,) + (1,) * (v.ndim - 1)), a[name], v) for name, v in b.items()}
@@ -230,7 +223,7 @@ def _traverse(
         root[None, 0:3], root[None, 3:6], rays[:, _O : _O + 3], rays[:, _INV : _INV + 3], rays[:, _TMIN], rays[:, _TMAX]
     )
     n_live = jnp.sum(wanted.astype(i32))
-    queue = _in_order(wanted, n_rays)
+    queue = in_order(wanted, n_rays)
     # That test was the root's own box test (same box, same interval): a walk
     # starts at the root's first child, one step sooner (an internal root is
     # followed by its first child in every ordering).
@@ -360,7 +353,7 @@ def _traverse(
 
     def compact(s, width):
         """The walking slots of `s`, in order, in `width` slots (the rest idle)."""
-        order = _in_order(active(s), width)
+        order = in_order(active(s), width)
         used = jnp.arange(width) < walking(s)
         return _where_slots(used, {name: v[order] for name, v in s.items()}, load(jnp.full(width, n_rays, i32)))
 

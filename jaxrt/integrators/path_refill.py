@@ -9,7 +9,9 @@ hold one path; every iteration extends all of them by one vertex
 (:func:`~jaxrt.integrators.path.path_vertex`), adds the paths that ended to the film
 (:func:`jaxrt.film_splat.accumulate`: the estimate and its square at the path's
 pixel), and gives their lanes the next (pixel, sample) pairs of the work list with
-fresh camera rays.  The loop ends when the list is used up and every slot is idle.
+fresh camera rays.  The loop ends when the list is used up and every slot is idle;
+in scenes whose paths can be long (:data:`TAIL_MIN_DEPTH`) the last live paths
+finish in a narrower batch (:func:`narrowed`).
 A splatting film instead stores each ended path's estimate at its work item, and
 splats the whole list once the loop is done (:func:`_splat_items`).
 
@@ -28,6 +30,7 @@ has no reverse-mode derivative; gradients use the full-batch schedule
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -36,6 +39,7 @@ from jax import lax
 
 from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
+from jaxrt.compaction import in_order
 from jaxrt.film_splat import accumulate, film_channels, filter_weight
 from jaxrt.fusion import materialize
 from jaxrt.host_devices import host_mesh
@@ -68,6 +72,17 @@ PATHS_PER_SLOT_TIMED = 16
 # four chunks of 131072 42 ms, and 300000 items of that buffer 64 vs 31 ms
 # (thinlens, 2026-12-18; chunks of 65536 the same, of 262144 slower).
 SPLAT_CHUNK = 131072
+# The loop's tail lasts as long as its longest path.  Paths ended only by Russian
+# roulette (an unbounded or very deep limit) leave a long one: a 64-spp furnace
+# render kept 81 % of its lane-slots busy.  In such scenes, once no work is left
+# and the live paths fit PATH_TAIL_SLOTS lanes, they move into a batch that narrow
+# and finish there: furnace rendered in 0.83x the time (256 lanes: 0.97-0.98x of
+# that, within noise).  The narrow batch is a second copy of the vertex in the
+# program, so the compile time about doubles (furnace 5.9 -> 11.4 s); under a depth
+# limit of TAIL_MIN_DEPTH segments or less the tail is short (cornell-box, limit 8:
+# 97.5 % busy, 0.98x for 4.5 -> 8.8 s of compile) and the loop stays one phase.
+PATH_TAIL_SLOTS = 1024
+TAIL_MIN_DEPTH = 16
 
 _LOCAL = Tracer(
     closest_hit=functools.partial(closest_hit, shard=False),
@@ -187,6 +202,15 @@ def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, esti
     return first_film, second_film
 
 
+def narrowed(state: PathState, width: int) -> PathState:
+    """The live paths of `state` (at most `width`), in lane order, in `width` lanes;
+    the lanes after them idle."""
+    live = jnp.sum(state.active.astype(jnp.int32))
+    narrow = jax.tree_util.tree_map(lambda a: a[in_order(state.active, width)], state)
+    # Lanes past the live paths hold copies of lane 0, which may be live itself.
+    return dataclasses.replace(narrow, active=narrow.active & (jnp.arange(width) < live))
+
+
 def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots: int, max_count: int):
     """Run work items ``first .. first + count - 1`` (``count <= max_count``, static);
     returns the first- and second-order films ((W H, c) each,
@@ -240,12 +264,27 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
     else:
         zeros1, zeros2 = jnp.zeros((n_pix, c1), jnp.float32), jnp.zeros((n_pix, c2), jnp.float32)
     carry = (fresh(lane, lane < count), zeros1, zeros2, jnp.int32(slots), i0, i0, i0, i0)
-    _, film, film_sq, _, rays, rr_dead, vertices, iterations = lax.while_loop(cond, body, carry)
+    tail = PATH_TAIL_SLOTS if spec.max_depth > TAIL_MIN_DEPTH else 0
+    if not 0 < tail < slots:
+        _, film, film_sq, _, rays, rr_dead, vertices, iterations = lax.while_loop(cond, body, carry)
+        lane_slots = iterations * slots
+    else:
+        # The loop's tail: once no work is left and the live paths fit `tail` lanes,
+        # they move (in lane order, with all their state) into a narrower batch,
+        # whose vertices cost less, and finish there.
+        def wide(carry):
+            state, _, _, next_position, _, _, _, _ = carry
+            return (next_position < count) | (jnp.sum(state.active.astype(jnp.int32)) > tail)
+
+        state, film, film_sq, next_position, rays, rr_dead, vertices, wide_iterations = lax.while_loop(wide, body, carry)
+        carry = (narrowed(state, tail), film, film_sq, next_position, rays, rr_dead, vertices, i0)
+        _, film, film_sq, _, rays, rr_dead, vertices, narrow_iterations = lax.while_loop(cond, body, carry)
+        lane_slots = wide_iterations * slots + narrow_iterations * tail
     if splat:
         film, film_sq = _splat_buffer(scene, spec, key, sample0, first, count, film)
     # Lane utilisation = vertices / (iterations * slots): the share of shaded lanes
     # that held a live path.
-    counters = {"rays": rays, "rr_terminated": rr_dead, "vertices": vertices, "lane_slots": iterations * slots}
+    counters = {"rays": rays, "rr_terminated": rr_dead, "vertices": vertices, "lane_slots": lane_slots}
     return film, film_sq, counters
 
 
