@@ -57,6 +57,38 @@ class MaterialTable:
     params: dict
 
 
+def shared_choices(materials: list[MaterialDesc]) -> tuple[tuple[str, str, bool | int], ...]:
+    """The choices all rows of a rough-lobed kind share, as static ``(kind, key,
+    value)`` entries for the scene spec: ``smooth`` (True: every row's lobe is a delta
+    mirror; False: none is), and over the rough rows the ``distribution`` and
+    ``shadowing`` codes and plastic's ``model`` code.  The integrator's dispatch puts
+    them into each kind's params as Python values, so the BSDFs trace only the code
+    those rows take (a GGX-only scene has no Beckmann code, a scene of mirrors no
+    microfacet sampling).  A choice the rows do not share is left to the per-row
+    arrays.  Like the kinds, these are fixed at load: a roughness later edited in the
+    scene's arrays across SMOOTH_ROUGHNESS keeps the branch chosen here."""
+    out = []
+    for kind in ("conductor", "plastic"):
+        rows = [m.params for m in materials if m.kind == kind]
+        if not rows:
+            continue
+        smooth = [float(r["roughness"]) < SMOOTH_ROUGHNESS for r in rows]
+        if all(smooth):
+            out.append((kind, "smooth", True))
+            continue  # no row reads the rough lobe's codes
+        if not any(smooth):
+            out.append((kind, "smooth", False))
+        rough = [r for r, s in zip(rows, smooth) if not s]
+        keys = [("distribution", DISTRIBUTIONS), ("shadowing", SHADOWINGS)]
+        if kind == "plastic":
+            keys.append(("model", PLASTIC_MODELS))
+        for key, names in keys:
+            codes = {names.index(r[key]) for r in rough}
+            if len(codes) == 1:
+                out.append((kind, key, codes.pop()))
+    return tuple(out)
+
+
 def pack_materials(
     materials: list[MaterialDesc],
 ) -> tuple[MaterialTable, tuple[str, ...], TextureAtlas | None]:

@@ -189,3 +189,84 @@ def test_gradients_pass_through_the_ordered_chunks(batch):
     down = float(f(*(a - h * d for a, d in zip(args, v))))
     directional = sum(float(np.sum(np.asarray(g, np.float64) * d)) for g, d in zip(g_chunked, v))
     np.testing.assert_allclose((up - down) / (2 * h), directional, rtol=2e-3)
+
+
+def _uniform_scene(conductors: dict, plastics: dict) -> dict:
+    materials = {"white": {"type": "diffuse", "reflectance": 0.6}} | conductors | plastics
+    return dict(
+        SCENE,
+        materials=materials,
+        shapes=[
+            {"type": "rectangle", "material": name, "transform": [{"translate": [i, 0, 0]}]}
+            for i, name in enumerate(materials)
+        ],
+    )
+
+
+SHARED = {
+    # Every conductor a mirror; every plastic coat rough, Beckmann, separable, Mitsuba's model.
+    "mirrors": (
+        _uniform_scene(
+            {"gold": {"type": "conductor", "material": "Au", "roughness": 0.0},
+             "silver": {"type": "conductor", "material": "Ag", "roughness": 0.0}},
+            {"coat": {"type": "plastic", "reflectance": [0.1, 0.3, 0.7], "roughness": 0.3,
+                      "distribution": "beckmann", "shadowing": "separable", "model": "mitsuba"},
+             "coat2": {"type": "plastic", "reflectance": [0.5, 0.2, 0.1], "roughness": 0.1,
+                       "distribution": "beckmann", "shadowing": "separable", "model": "mitsuba"}},
+        ),
+        (("conductor", "smooth", True), ("plastic", "smooth", False), ("plastic", "distribution", 1),
+         ("plastic", "shadowing", 1), ("plastic", "model", 1)),
+    ),
+    # Every conductor rough (Beckmann, separable); every plastic coat smooth.
+    "rough-metals": (
+        _uniform_scene(
+            {"gold": {"type": "conductor", "material": "Au", "roughness": 0.2,
+                      "distribution": "beckmann", "shadowing": "separable"},
+             "copper": {"type": "conductor", "material": "Cu", "roughness": 0.05,
+                        "distribution": "beckmann", "shadowing": "separable"}},
+            {"coat": {"type": "plastic", "reflectance": [0.1, 0.3, 0.7], "roughness": 0.0}},
+        ),
+        (("conductor", "smooth", False), ("conductor", "distribution", 1), ("conductor", "shadowing", 1),
+         ("plastic", "smooth", True)),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(SHARED))
+def test_shared_choices_trace_less_and_change_no_value(batch, name):
+    """Choices all rows of a kind share (smooth or rough, distribution, shadowing,
+    plastic's model) are fixed in the program (jaxrt.materials.shared_choices): each
+    lane still gets exactly what the per-row code gives it, and the program is
+    smaller than the one deciding per row."""
+    scene_desc, expected = SHARED[name]
+    _, _, shaded, uv, wi, wo, u_lobe, u = batch
+    cs = jaxrt.load_scene(scene_desc)
+    scene, spec = cs.scene, cs.spec
+    assert spec.material_choices == expected
+    rng = np.random.default_rng(7)
+    material = jnp.asarray(rng.integers(0, scene.materials.kind.shape[0], N), jnp.int32)
+    order = dispatch.kind_order(scene, spec, material, shaded)
+
+    def sample(spec):
+        return jax.jit(lambda: dispatch.sample_bsdf(scene, spec, material, uv, wi, u_lobe, u, order))
+
+    got = sample(spec)()
+    got_eval = jax.jit(lambda: dispatch.eval_bsdf(scene, spec, material, uv, wi, wo, order))()
+
+    def per_kind(kind):
+        p = dispatch._params(scene, kind, material, uv)  # per-row choices only
+        s = BY_KIND[kind].sample(p, wi, u_lobe, u)
+        return s.wo, s.pdf, s.weight, s.delta, BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)
+
+    want = _reference(cs, material, shaded, per_kind)
+    # Tolerances as in the tests above (the same float32 operations, fused differently).
+    for label, g, w in zip(("wo", "pdf", "weight", "delta"), (got.wo, got.pdf, got.weight, got.delta), want):
+        np.testing.assert_allclose(np.asarray(g), w, rtol=1e-4, atol=5e-5, err_msg=label)
+    for label, g, w in zip(("f", "pdf"), got_eval, want[4:]):
+        np.testing.assert_allclose(np.asarray(g), w, rtol=2e-5, atol=1e-6, err_msg=label)
+    assert np.sum(np.asarray(got.pdf) > 0) > 0.5 * N
+
+    def instructions(spec):
+        return sample(spec).lower().compile().as_text().count("\n  ")
+
+    assert instructions(spec) < instructions(dataclasses.replace(spec, material_choices=())), name

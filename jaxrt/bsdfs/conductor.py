@@ -7,7 +7,8 @@ the GGX lobe of :mod:`jaxrt.bsdfs.rough_conductor`.  The threshold is pbrt-v4's
 mirror in all but name while evaluating it (for NEE and MIS) only adds noise.
 Both branches are computed for every row and selected, so the batch stays a single
 program; each branch is NaN-free on the other's rows, which keeps ``where``'s
-gradient clean.  Conventions: :mod:`jaxrt.bsdfs.bsdf_sample`.
+gradient clean.  Where every row of the scene is smooth (or every one rough), only
+that branch is traced (:func:`shared_smoothness`).  Conventions: :mod:`jaxrt.bsdfs.bsdf_sample`.
 
 `params`: ``eta``, ``k``, ``specular_reflectance`` (n, 3), ``roughness`` (n,).
 """
@@ -19,11 +20,20 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from jaxrt.bsdfs import rough_conductor, smooth_conductor
+from jaxrt.bsdfs._math import as_float
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 
-__all__ = ["SMOOTH_ROUGHNESS", "is_smooth", "eval", "pdf", "sample"]
+__all__ = ["SMOOTH_ROUGHNESS", "is_smooth", "shared_smoothness", "eval", "pdf", "sample"]
 
 SMOOTH_ROUGHNESS = 1e-3
+
+
+def shared_smoothness(params: dict) -> bool | None:
+    """True (False) where every row is smooth (rough), fixed in the program by a
+    Python bool ``params["smooth"]`` (:func:`jaxrt.materials.shared_choices`): the
+    other branch is then not traced.  None: decided per row."""
+    smooth = params.get("smooth")
+    return smooth if isinstance(smooth, bool) else None
 
 
 def is_smooth(params: dict) -> Bool[Array, " n"]:
@@ -33,14 +43,20 @@ def is_smooth(params: dict) -> Bool[Array, " n"]:
 
 def eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, "n 3"]:  # noqa: A001
     """(n, 3) BSDF times cos(theta_o): the GGX lobe on rough rows, 0 on smooth (delta) rows."""
+    shared = shared_smoothness(params)
+    if shared:
+        return jnp.zeros(jnp.shape(wo), jnp.result_type(wo, jnp.float32))
     value = rough_conductor.eval(params, wi, wo)
-    return jnp.where(is_smooth(params)[..., None], 0, value)
+    return value if shared is False else jnp.where(is_smooth(params)[..., None], 0, value)
 
 
 def pdf(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float[Array, " n"]:
     """(n,) solid-angle density of :func:`sample`: the GGX one on rough rows, 0 on smooth rows."""
+    shared = shared_smoothness(params)
+    if shared:
+        return jnp.zeros(jnp.shape(wo)[:-1], jnp.result_type(wo, jnp.float32))
     density = rough_conductor.pdf(params, wi, wo)
-    return jnp.where(is_smooth(params), 0, density)
+    return density if shared is False else jnp.where(is_smooth(params), 0, density)
 
 
 def sample(
@@ -52,6 +68,9 @@ def sample(
 
     **Returns:** a :class:`BSDFSample` (``delta`` True on the smooth rows).
     """
+    shared = shared_smoothness(params)
+    if shared is not None:
+        return (smooth_conductor if shared else rough_conductor).sample(params, wi, u_lobe, u)
     smooth = is_smooth(params)
     a = smooth_conductor.sample(params, wi, u_lobe, u)
     b = rough_conductor.sample(params, wi, u_lobe, u)

@@ -8,6 +8,9 @@ them does not change the compiled program: where the arrays are present both
 distributions are evaluated for every row and selected (each is NaN-free on the
 other's rows, which keeps ``where``'s gradients clean).  Where they are absent (params
 built by hand) the lobe is GGX with correlated shadowing and only that code is traced.
+Where a key holds a Python int, every row shares that choice and only its code is
+traced (the integrator's dispatch does this for choices a scene's rough rows all
+share: :func:`jaxrt.materials.shared_choices`).
 
 The functions take the row's `params` (``roughness`` is the alpha of either
 distribution) and otherwise follow :mod:`jaxrt.bsdfs.microfacet` and
@@ -42,7 +45,11 @@ CORRELATED, SEPARABLE = 0, 1
 
 
 def _pick(params: dict, key: str, value: int, if_true: Array, if_false: Array) -> Array:
-    """`if_true` on rows whose ``params[key] == value``, else `if_false`."""
+    """`if_true` on rows whose ``params[key] == value``, else `if_false`.  A Python int
+    ``params[key]`` is a choice every row shares, fixed in the program: the other
+    branch is dead code, which XLA drops."""
+    if isinstance(params[key], int):
+        return if_true if params[key] == value else if_false
     mask = jnp.asarray(params[key]) == value
     return jnp.where(mask.reshape(mask.shape + (1,) * (if_true.ndim - mask.ndim)), if_true, if_false)
 

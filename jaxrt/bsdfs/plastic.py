@@ -93,7 +93,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 from jaxrt.bsdfs._math import as_float, dot, normalize, reflect, reflect_z, safe_div
 from jaxrt.vecmath import component_sum
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
-from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS
+from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS, shared_smoothness
 from jaxrt.bsdfs.fresnel import fresnel_dielectric
 from jaxrt.bsdfs import distribution
 from jaxrt.sampling.warp import square_to_cosine_hemisphere
@@ -159,11 +159,30 @@ def diffuse_transmittance(eta: Float[ArrayLike, "..."]) -> Float[Array, "..."]:
     return jnp.where(above, t, eta * eta * t)
 
 
+def _has_mitsuba_rows(params: dict) -> bool:
+    """Whether any row may follow ``model: mitsuba`` on a rough coat (static: the
+    ``model`` codes are present, not fixed to ``jaxrt``, and not every coat is smooth)."""
+    model = params.get("model")
+    if model is None or shared_smoothness(params) is True:
+        return False
+    return not isinstance(model, int) or model == MITSUBA
+
+
 def is_mitsuba_rough(params: dict) -> Bool[Array, " n"]:
     """(n,) rows that follow Mitsuba 3's ``roughplastic`` (``model: mitsuba``, not smooth)."""
-    if "model" not in params:
+    if not _has_mitsuba_rows(params):
         return jnp.zeros(jnp.shape(params["roughness"]), bool)
-    return (jnp.asarray(params["model"]) == MITSUBA) & ~is_smooth(params)
+    mitsuba = params["model"] == MITSUBA if isinstance(params["model"], int) else jnp.asarray(params["model"]) == MITSUBA
+    return mitsuba & ~is_smooth(params)
+
+
+def _coat(params: dict, rough):
+    """The rough coat's term `rough()` on rough rows, 0 on smooth ones (only the
+    branches the rows can take are traced: :func:`shared_smoothness`)."""
+    shared = shared_smoothness(params)
+    if shared:
+        return 0.0
+    return rough() if shared is False else jnp.where(is_smooth(params), 0, rough())
 
 
 def table_lookup(table: Float[Array, "n k"], mu: Float[Array, " n"]) -> Float[Array, " n"]:
@@ -185,7 +204,7 @@ def table_lookup(table: Float[Array, "n k"], mu: Float[Array, " n"]) -> Float[Ar
 
 def _mitsuba_transmittance(params: dict, cos_theta: Array) -> Array:
     """(n,) Mitsuba's rough external transmittance ``1 - E_spec(cos_theta)`` (1 off those rows)."""
-    if "model" not in params:
+    if not _has_mitsuba_rows(params):
         return jnp.ones_like(cos_theta)
     return table_lookup(jnp.asarray(params["transmittance"], cos_theta.dtype), cos_theta)
 
@@ -222,7 +241,7 @@ def specular_probability(params: dict, wi: Float[Array, "n 3"]) -> Float[Array, 
     f_i = _fresnel(wi[..., 2], relative_ior(params, wi.dtype))
     diffuse_mean = jnp.maximum(component_sum(_reflectance(params, wi)) / 3, 0)
     p_jaxrt = safe_div(f_i, f_i + (1 - f_i) * diffuse_mean)
-    if "model" not in params:
+    if not _has_mitsuba_rows(params):
         return p_jaxrt
     # (1 - t_i) w / ((1 - t_i) w + t_i (1 - w)) multiplied through by 1 + mean.
     r_i = 1 - _mitsuba_transmittance(params, wi[..., 2])
@@ -239,7 +258,7 @@ def _diffuse(params: dict, wi: Array, wo: Array, eta: Array) -> Array:
     else:
         transmitted = diffuse_transmittance(eta)
     scale = safe_div(t_i * t_o * jnp.maximum(wo[..., 2], 0), math.pi * transmitted)
-    if "model" in params:
+    if _has_mitsuba_rows(params):
         # Mitsuba's roughplastic: rough transmittances and its internal reflectance.
         t_i = _mitsuba_transmittance(params, wi[..., 2])
         t_o = _mitsuba_transmittance(params, wo[..., 2])
@@ -277,8 +296,9 @@ def eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Floa
     wo = jnp.asarray(wo, dtype=wi.dtype)
     eta = relative_ior(params, wi.dtype)
     active = (wi[..., 2] > 0) & (wo[..., 2] > 0)
-    specular = jnp.where(is_smooth(params), 0, _rough_specular(params, wi, wo, eta))
-    value = _diffuse(params, wi, wo, eta) + specular[..., None]
+    value = _diffuse(params, wi, wo, eta)
+    if shared_smoothness(params) is not True:
+        value = value + _coat(params, lambda: _rough_specular(params, wi, wo, eta))[..., None]
     return jnp.where(active[..., None], value, 0)
 
 
@@ -296,7 +316,7 @@ def pdf(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float
     wo = jnp.asarray(wo, dtype=wi.dtype)
     active = (wi[..., 2] > 0) & (wo[..., 2] > 0)
     p_spec = specular_probability(params, wi)
-    specular = jnp.where(is_smooth(params), 0, _rough_specular_pdf(params, wi, wo))
+    specular = _coat(params, lambda: _rough_specular_pdf(params, wi, wo))
     density = p_spec * specular + (1 - p_spec) * jnp.maximum(wo[..., 2], 0) * (1 / math.pi)
     return jnp.where(active, density, 0)
 
@@ -322,16 +342,21 @@ def sample(
     wi = as_float(wi)
     u = jnp.asarray(u, dtype=wi.dtype)
     u_lobe = jnp.asarray(u_lobe, dtype=wi.dtype)
-    smooth = is_smooth(params)
+    shared = shared_smoothness(params)
+    smooth = is_smooth(params) if shared is None else shared
     eta = relative_ior(params, wi.dtype)
     p_spec = specular_probability(params, wi)
     specular = u_lobe < jax.lax.stop_gradient(p_spec)
     delta = specular & smooth
 
-    m = distribution.sample_visible(params, wi, u)
-    wo_glossy = jax.lax.stop_gradient(reflect(wi, m))
     wo_diffuse = jax.lax.stop_gradient(square_to_cosine_hemisphere(u))
-    wo_sampled = jnp.where(specular[..., None], wo_glossy, wo_diffuse)
+    if shared:
+        # Every coat is a mirror: a specular choice is the delta lobe below.
+        wo_sampled = wo_diffuse
+    else:
+        m = distribution.sample_visible(params, wi, u)
+        wo_glossy = jax.lax.stop_gradient(reflect(wi, m))
+        wo_sampled = jnp.where(specular[..., None], wo_glossy, wo_diffuse)
     # The mirror direction moves with wi, so it keeps its gradient (a delta lobe).
     wo = jnp.where(delta[..., None], reflect_z(wi), wo_sampled)
 

@@ -44,6 +44,12 @@ from jaxrt.scene.compile import Scene, SceneSpec
 CHUNK = 512
 
 
+def _with_shared_choices(spec: SceneSpec, kind: str, p: dict) -> dict:
+    """`p` with the choices every row of `kind` shares as Python values, so that only
+    their code is traced (:func:`jaxrt.materials.shared_choices`)."""
+    return p | {key: value for k, key, value in spec.material_choices if k == kind}
+
+
 def _params(scene: Scene, kind: str, material: jax.Array, uv: jax.Array) -> dict:
     table = scene.materials.params[kind]
     p = {key: v[material] for key, v in table.items()}
@@ -160,7 +166,7 @@ def eval_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, wo, order: KindOr
     With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
     unshaded get zeros."""
     def run(kind, material, uv, wi, wo):
-        p = _params(scene, kind, material, uv)
+        p = _with_shared_choices(spec, kind, _params(scene, kind, material, uv))
         return BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)
 
     return _by_kind(scene, spec, order, run, material, uv, wi, wo)
@@ -171,6 +177,6 @@ def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u, orde
     With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
     unshaded get a failed sample (all zeros)."""
     def run(kind, material, uv, wi, u_lobe, u):
-        return BY_KIND[kind].sample(_params(scene, kind, material, uv), wi, u_lobe, u)
+        return BY_KIND[kind].sample(_with_shared_choices(spec, kind, _params(scene, kind, material, uv)), wi, u_lobe, u)
 
     return _by_kind(scene, spec, order, run, material, uv, wi, u_lobe, u, barrier=True)

@@ -26,7 +26,7 @@ from jaxrt.bvh.traverse import BVH, bvh_from_triangles
 from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
 from jaxrt.camera import CameraParams, CameraSpec, camera_from_desc
 from jaxrt.errors import SceneError
-from jaxrt.materials import MaterialTable, TextureAtlas, pack_materials
+from jaxrt.materials import MaterialTable, TextureAtlas, pack_materials, shared_choices
 from jaxrt.scene.description import EMITTER_KINDS, SceneDescription
 
 
@@ -47,6 +47,9 @@ class SceneSpec:
     max_depth: int = 0  # path segments (path integrator; a static loop bound)
     n_spheres: int = 0  # analytic spheres, primitives n_triangles .. n_triangles + n_spheres - 1
     n_disks: int = 0  # analytic disks, the primitives after the spheres
+    # (kind, key, value): BSDF choices every row of a kind shares, traced as constants
+    # (jaxrt.materials.shared_choices).
+    material_choices: tuple[tuple[str, str, bool | int], ...] = ()
 
     @property
     def width(self) -> int:
@@ -234,6 +237,7 @@ def compile_scene(
     material = np.concatenate([np.full(len(m.faces), names.index(m.material)) for m in meshes])
     material = np.concatenate([material, [names.index(m.material) for m in analytic]]).astype(np.int32)
     table, kinds, atlas = pack_materials([desc.materials[n] for n in names])
+    choices = shared_choices([desc.materials[n] for n in names])
 
     emitters, counts = _pack_emitters(desc, meshes + analytic)
     camera, camera_spec = camera_from_desc(desc.camera, desc.film)
@@ -305,6 +309,7 @@ def compile_scene(
         max_depth=max_depth,
         n_spheres=len(analytic_spheres),
         n_disks=len(analytic_disks),
+        material_choices=choices,
     )
     if desc.integrator.kind == "path":
         check_supported(spec)
