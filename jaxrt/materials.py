@@ -27,6 +27,8 @@ from jaxrt.scene.material_params import DISTRIBUTIONS, PLASTIC_MODELS, SHADOWING
 
 # Parameters stored as int32 codes (the rest are float32).
 _INT_PARAMS = ("texture", "distribution", "shadowing", "model")
+# A rough lobe's microfacet-model keys and the names their int32 codes index.
+_LOBE_CODES = (("distribution", DISTRIBUTIONS), ("shadowing", SHADOWINGS))
 
 
 @jax.tree_util.register_dataclass
@@ -79,9 +81,7 @@ def shared_choices(materials: list[MaterialDesc]) -> tuple[tuple[str, str, bool 
         if not any(smooth):
             out.append((kind, "smooth", False))
         rough = [r for r, s in zip(rows, smooth) if not s]
-        keys = [("distribution", DISTRIBUTIONS), ("shadowing", SHADOWINGS)]
-        if kind == "plastic":
-            keys.append(("model", PLASTIC_MODELS))
+        keys = _LOBE_CODES + ((("model", PLASTIC_MODELS),) if kind == "plastic" else ())
         for key, names in keys:
             codes = {names.index(r[key]) for r in rough}
             if len(codes) == 1:
@@ -121,7 +121,7 @@ def pack_materials(
         never asks for Beckmann or separable shadowing does not pay for them (and
         asking for them changes the program, like any new feature)."""
         out = {}
-        for key, names in (("distribution", DISTRIBUTIONS), ("shadowing", SHADOWINGS)):
+        for key, names in _LOBE_CODES:
             codes = np.array([names.index(r.params[key]) if r else 0 for r in rows])
             if codes.any():
                 out[key] = codes

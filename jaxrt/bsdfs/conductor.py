@@ -45,7 +45,7 @@ def eval(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Floa
     """(n, 3) BSDF times cos(theta_o): the GGX lobe on rough rows, 0 on smooth (delta) rows."""
     shared = shared_smoothness(params)
     if shared:
-        return jnp.zeros(jnp.shape(wo), jnp.result_type(wo, jnp.float32))
+        return jnp.zeros_like(as_float(wo))
     value = rough_conductor.eval(params, wi, wo)
     return value if shared is False else jnp.where(is_smooth(params)[..., None], 0, value)
 
@@ -54,7 +54,7 @@ def pdf(params: dict, wi: Float[Array, "n 3"], wo: Float[Array, "n 3"]) -> Float
     """(n,) solid-angle density of :func:`sample`: the GGX one on rough rows, 0 on smooth rows."""
     shared = shared_smoothness(params)
     if shared:
-        return jnp.zeros(jnp.shape(wo)[:-1], jnp.result_type(wo, jnp.float32))
+        return jnp.zeros_like(as_float(wo)[..., 0])
     density = rough_conductor.pdf(params, wi, wo)
     return density if shared is False else jnp.where(is_smooth(params), 0, density)
 

@@ -172,8 +172,7 @@ def is_mitsuba_rough(params: dict) -> Bool[Array, " n"]:
     """(n,) rows that follow Mitsuba 3's ``roughplastic`` (``model: mitsuba``, not smooth)."""
     if not _has_mitsuba_rows(params):
         return jnp.zeros(jnp.shape(params["roughness"]), bool)
-    mitsuba = params["model"] == MITSUBA if isinstance(params["model"], int) else jnp.asarray(params["model"]) == MITSUBA
-    return mitsuba & ~is_smooth(params)
+    return (jnp.asarray(params["model"]) == MITSUBA) & ~is_smooth(params)
 
 
 def _coat(params: dict, rough):
