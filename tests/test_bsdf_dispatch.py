@@ -127,6 +127,34 @@ def test_sample_gives_every_lane_its_own_material_s_sample(batch):
     assert np.sum(np.asarray(got.pdf) > 0) > 0.5 * N
 
 
+def test_one_pass_gives_each_lane_its_own_value_and_sample(batch):
+    """eval_and_sample_bsdf (the path vertex's single pass over the kinds) gives every
+    lane what its own material's BSDF gives it, for the value towards `wo` and the
+    sample alike, and failed samples and zeros to unshaded lanes."""
+    cs, material, shaded, uv, wi, wo, u_lobe, u = batch
+    scene, spec = cs.scene, cs.spec
+    order = dispatch.kind_order(scene, spec, material, shaded)
+    (f, pdf), got = jax.jit(
+        lambda: dispatch.eval_and_sample_bsdf(scene, spec, material, uv, wi, wo, u_lobe, u, order)
+    )()
+
+    def per_kind(kind):
+        p = dispatch._params(scene, kind, material, uv)
+        s = BY_KIND[kind].sample(p, wi, u_lobe, u)
+        return s.wo, s.pdf, s.weight, s.delta, s.eta, BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)
+
+    want = _reference(cs, material, shaded, per_kind)
+    # Tolerances as in the two tests beside this one (the same float32 operations,
+    # fused differently).
+    for name, g, w in zip(("wo", "pdf", "weight", "delta", "eta"), (got.wo, got.pdf, got.weight, got.delta, got.eta), want):
+        np.testing.assert_allclose(np.asarray(g), w, rtol=1e-4, atol=5e-5, err_msg=name)
+    for name, g, w in zip(("f", "eval pdf"), (f, pdf), want[5:]):
+        np.testing.assert_allclose(np.asarray(g), w, rtol=2e-5, atol=1e-6, err_msg=name)
+    unshaded = ~np.asarray(shaded)
+    assert np.all(np.asarray(got.pdf)[unshaded] == 0) and np.all(np.asarray(f)[unshaded] == 0)
+    assert np.sum(np.asarray(pdf) > 0) > 0.3 * N and np.sum(np.asarray(got.pdf) > 0) > 0.5 * N
+
+
 def test_eval_without_an_order_shades_every_lane(batch):
     cs, material, shaded, uv, wi, wo, *_ = batch
     scene, spec = cs.scene, cs.spec

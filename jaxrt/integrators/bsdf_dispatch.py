@@ -180,3 +180,22 @@ def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u, orde
         return BY_KIND[kind].sample(_with_shared_choices(spec, kind, _params(scene, kind, material, uv)), wi, u_lobe, u)
 
     return _by_kind(scene, spec, order, run, material, uv, wi, u_lobe, u, barrier=True)
+
+
+def eval_and_sample_bsdf(
+    scene: Scene, spec: SceneSpec, material, uv, wi, wo, u_lobe, u, order: KindOrder | None = None
+) -> tuple[tuple[jax.Array, jax.Array], BSDFSample]:
+    """:func:`eval_bsdf` towards `wo` and :func:`sample_bsdf` with `u_lobe`, `u`, in one
+    pass over the kinds: a path vertex needs both (the light sample's BSDF value and
+    the next direction).  One pass orders the lanes once, fetches each lane's
+    parameters and texels once and runs one conditional per kind and chunk; against
+    the two passes it took 0.85x the time on envmap-sun's hits, 0.92x on
+    mis-plates' (8192 lanes, one core).  The values are those of the two functions;
+    the density may differ from :func:`eval_bsdf`'s by float rounding (the kinds'
+    code is fused differently)."""
+    def run(kind, material, uv, wi, wo, u_lobe, u):
+        p = _with_shared_choices(spec, kind, _params(scene, kind, material, uv))
+        bsdf = BY_KIND[kind]
+        return (bsdf.eval(p, wi, wo), bsdf.pdf(p, wi, wo)), bsdf.sample(p, wi, u_lobe, u)
+
+    return _by_kind(scene, spec, order, run, material, uv, wi, wo, u_lobe, u, barrier=True)

@@ -5,6 +5,8 @@ One bounce is a fixed sequence of pure stages over the whole batch, with an `act
 mask (finished paths are masked, never compacted): intersect -> add emission found
 by the BSDF-sampled ray (MIS-weighted) or the environment -> next event estimation
 with a shadow ray (MIS-weighted) -> BSDF sampling -> Russian roulette -> next ray.
+(The BSDF's value towards NEE's light sample and its own sample are computed in one
+pass over the material kinds, between NEE's light sample and its shadow ray.)
 The bounce runs in a `fori_loop` up to ``spec.max_depth`` path segments (Mitsuba's
 convention: 1 = only emitters seen directly, 2 = direct lighting).
 
@@ -33,7 +35,7 @@ from jaxrt.bvh.disks import disk_area, sample_disk
 from jaxrt.bvh.traverse import closest_hit, occluded
 from jaxrt.camera import primary_t_max
 from jaxrt.fusion import materialize
-from jaxrt.integrators.bsdf_dispatch import eval_bsdf, kind_order, sample_bsdf
+from jaxrt.integrators.bsdf_dispatch import eval_and_sample_bsdf, kind_order, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin, triangle_point_error
 from jaxrt.lights import (
@@ -69,14 +71,36 @@ from jaxrt.vecmath import component_any, dot
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
 
 
-def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, sample, bounce, pixels, valid, order=None):
-    """Next event estimation at the hit points: ``(contribution (n, 3), rays (n,))``,
-    the light's radiance times the BSDF, the MIS weight and visibility, over the
-    sampling density (selection included)."""
+@dataclasses.dataclass(frozen=True)
+class LightSample:
+    """NEE's light sample at each hit point (all (n,) or (n, 3)): the chosen table
+    slot's kind flags and `index`, its selection `pmf`, the `radiance` (area) or
+    intensity / irradiance (delta lights) arriving, the solid-angle `density` (1 for
+    delta lights) and the one its MIS weight uses (`density_mis`), the `distance`
+    and world `direction` towards it, and for area lights `light_end` (point, error
+    bound, normal)."""
+
+    radiance: jax.Array
+    density: jax.Array
+    density_mis: jax.Array
+    distance: jax.Array
+    direction: jax.Array
+    pmf: jax.Array
+    index: jax.Array
+    is_area: jax.Array
+    is_env: jax.Array
+    is_sphere: jax.Array
+    light_end: tuple | None
+
+
+def _sample_light(scene: Scene, spec: SceneSpec, si, streams, sample, bounce, pixels) -> LightSample | None:
+    """NEE's first half: choose a light and a point or direction on it for each hit
+    point (None in a scene without lights).  The BSDF towards it is evaluated with
+    the BSDF sample of the vertex, in one pass over the kinds (:func:`path_vertex`)."""
     table = scene.lights
-    n = si.p.shape[0]
     if table is None or table.size == 0:
-        return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
+        return None
+    n = si.p.shape[0]
     u_sel = streams.uniforms(sample, bounce, Purpose.LIGHT_SELECT, pixels, 1)[:, 0]
     u_pt = streams.uniforms(sample, bounce, Purpose.LIGHT_POINT, pixels, 2)
     slot, pmf = select_light_at(table, scene.emitters, si.p, u_sel)
@@ -214,8 +238,26 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, frame_n, wi_local, streams, s
     radiance, density, distance, direction, density_mis, light_end = materialize(
         (radiance, density, distance, direction, density_mis, light_end)
     )
-    wo_local = to_local(direction, frame_n)
-    f, pdf_bsdf = eval_bsdf(scene, spec, si.material, si.uv, wi_local, wo_local, order)
+    return LightSample(
+        radiance, density, density_mis, distance, direction, pmf, index, is_area, is_env, is_sphere, light_end
+    )
+
+
+def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid):
+    """NEE's second half: ``(contribution (n, 3), rays (n,))`` of the `light` sample,
+    the light's radiance times the BSDF value `f` towards it, the MIS weight (against
+    the BSDF's density `pdf_bsdf`) and visibility, over the sampling density
+    (selection included)."""
+    n = si.p.shape[0]
+    if light is None:
+        return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
+    table, emitters = scene.lights, scene.emitters
+    radiance, density, density_mis, distance, direction = (
+        light.radiance, light.density, light.density_mis, light.distance, light.direction
+    )
+    pmf, index, is_area, is_env, is_sphere, light_end = (
+        light.pmf, light.index, light.is_area, light.is_env, light.is_sphere, light.light_end
+    )
     density = lax.stop_gradient(density)
     density_mis = density if density_mis is None else lax.stop_gradient(density_mis)
     p_nee = pmf * density
@@ -399,13 +441,23 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
 
     # The lanes by material kind, for both BSDF stages; ended paths run no BSDF.
     order = kind_order(scene, spec, si.material, go_on)
-    nee, shadow = _nee(scene, spec, trace, si_f, ns, wi_local, streams, s.sample, vertex, s.pixel, go_on, order)
+    # NEE's light sample, then the BSDF towards it and the BSDF's own sample in one
+    # pass over the kinds, then NEE's shadow ray.
+    light = _sample_light(scene, spec, si_f, streams, s.sample, vertex, s.pixel)
+    u_lobe = streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 1)[:, 0]
+    u_dir = streams.uniforms(s.sample, vertex, Purpose.BSDF, s.pixel, 2)
+    if light is None:
+        bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir, order)
+        f_light = pdf_light = None
+    else:
+        wo_light = to_local(light.direction, ns)
+        (f_light, pdf_light), bs = eval_and_sample_bsdf(
+            scene, spec, si.material, si.uv, wi_local, wo_light, u_lobe, u_dir, order
+        )
+    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on)
     radiance = radiance + throughput * nee
     rays = rays + jnp.sum(shadow)
 
-    u_lobe = streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 1)[:, 0]
-    u_dir = streams.uniforms(s.sample, vertex, Purpose.BSDF, s.pixel, 2)
-    bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir, order)
     wo = to_world(bs.wo, ns)
     throughput = throughput * bs.weight
     eta_scale = s.eta_scale * jnp.where(bs.delta, bs.eta**2, 1.0)
