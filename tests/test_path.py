@@ -117,6 +117,31 @@ def test_depth_limit_truncates_the_series():
         assert np.all(np.abs(mean - expected) <= Z * se + 1e-6), (depth, mean, expected, se)
 
 
+def test_scene_without_emitters_is_black_and_still_bounces():
+    """No light table: NEE is skipped (the vertex samples the BSDF alone) and the image
+    is exactly zero, while the paths still bounce (more rays than camera rays), over
+    two material kinds so the kind-ordered dispatch runs too."""
+    desc = {
+        "camera": {"fov": 60, "look_at": {"origin": [0.5, 0.5, 3], "target": [0.5, 0.5, 0], "up": [0, 1, 0]}},
+        "film": {"width": 8, "height": 8, "spp": 2},
+        "integrator": {"type": "path", "max_depth": 3},
+        "materials": {
+            "white": {"type": "diffuse", "reflectance": 0.5},
+            "gold": {"type": "conductor", "material": "Au", "roughness": 0.2},
+        },
+        "shapes": [
+            {"type": "rectangle", "material": "white"},
+            {"type": "rectangle", "material": "gold", "transform": [{"translate": [1, 0, 0]}]},
+        ],
+        "emitters": [],
+    }
+    cs = jaxrt.load_scene(desc)
+    assert cs.scene.lights is None or cs.scene.lights.size == 0
+    r = jaxrt.render(cs, seed=1, progress=False)
+    assert np.all(r.image == 0)
+    assert r.rays_traced > 8 * 8 * 2
+
+
 @pytest.mark.parametrize("albedo", [0.3, 0.5])
 def test_albedo_roulette_survives_with_the_albedo(albedo):
     """The "albedo" policy keeps a path with q = clip(albedo, 0.1, 0.9).  In the closed
