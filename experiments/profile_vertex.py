@@ -11,6 +11,10 @@ each emitter kind's NEE, the ray queries, and the rest.
 
 `--render SPP` profiles a whole render instead (the slot-refill loop on every host
 device: vertex, film, refill with fresh camera rays), kernels summed over devices.
+With `--loops` it also groups the leaf kernels by their number of runs (the kernels
+of one loop body run equally often) and compares their summed time per device with
+the untraced render's: on envmap-sun about half of a render was between kernels,
+three quarters of the runs the BVH walk's steps (2026-12-18).
 
 The lanes hold the camera rays of pixels 0 .. lanes-1 (wrapping over the film),
 advanced by `--depth` vertices first, so the timed vertex sees the mix of
@@ -90,8 +94,12 @@ def median_ms(fn, args, reps: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def kernel_times(fn, args, reps: int) -> tuple[dict, int]:
-    """Total microseconds per kernel name over `reps` calls, and kernels per call."""
+_CONTAINERS = ("while", "conditional", "call")  # spans that enclose kernels
+
+
+def kernel_times(fn, args, reps: int, runs: dict | None = None) -> tuple[dict, int]:
+    """Total microseconds per kernel name over `reps` calls, and kernels per call;
+    `runs`, if given, receives each name's number of runs."""
     import jax
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -111,6 +119,8 @@ def kernel_times(fn, args, reps: int) -> tuple[dict, int]:
             continue
         totals[name] += float(e.get("dur", 0.0))
         count += 1
+        if runs is not None:
+            runs[name] = runs.get(name, 0) + 1
     return totals, count // max(reps, 1)
 
 
@@ -171,12 +181,39 @@ def profile_render(args) -> int:
     cs = jaxrt.load_scene(args.scene)
     first = jaxrt.render(cs, spp=args.render, seed=0, progress=False)
     seconds = jaxrt.render(cs, spp=args.render, seed=1, progress=False).render_seconds
-    totals, per_call = kernel_times(lambda: jaxrt.render(cs, spp=args.render, seed=2, progress=False).image, (), 1)
+    runs: dict = {}
+    totals, per_call = kernel_times(lambda: jaxrt.render(cs, spp=args.render, seed=2, progress=False).image, (), 1, runs)
     total = sum(totals.values())
     print(f"{args.scene}: render {seconds:.2f} s at {args.render} spp (compile {first.compile_seconds:.1f} s), "
           f"{per_call} kernel runs, {total / 1e6:.2f} s in kernels (all devices)")
     print_kernels(totals, args.top, "s", 1e6)
+    if args.loops:
+        print_loops(totals, runs, seconds, args.top)
     return 0
+
+
+def print_loops(totals: dict, runs: dict, seconds: float, top: int) -> None:
+    """Leaf kernels (containers left out) grouped by their number of runs: kernels of
+    one loop body run equally often, so each group is about one loop's body.  With
+    the leaf kernels' summed time per device against the untraced render time, it
+    shows how much of a render is spent between kernels."""
+    import jax
+
+    leaf = {name: us for name, us in totals.items() if name.split(".")[0] not in _CONTAINERS}
+    n_runs = sum(runs[name] for name in leaf)
+    devices = jax.local_device_count()
+    per_device = sum(leaf.values()) / 1e6 / devices
+    print(f"\nleaf kernels: {n_runs} runs, mean {sum(leaf.values()) / max(n_runs, 1):.2f} us; "
+          f"{per_device:.2f} s per device against a {seconds:.2f} s render ({devices} devices): "
+          f"{max(0.0, 1 - per_device / seconds):.0%} of the render between kernels")
+    groups: dict = collections.defaultdict(lambda: [0, 0.0])
+    for name, us in leaf.items():
+        g = groups[runs[name]]
+        g[0] += 1
+        g[1] += us
+    print("\n| runs per kernel | kernels | runs | ms | us per run |\n|---|---|---|---|---|")
+    for count, (kernels, us) in sorted(groups.items(), key=lambda kv: -kv[0] * kv[1][0])[:top]:
+        print(f"| {count} | {kernels} | {count * kernels} | {us / 1e3:.1f} | {us / (count * kernels):.2f} |")
 
 
 def main(argv=None) -> int:
@@ -189,6 +226,10 @@ def main(argv=None) -> int:
     ap.add_argument("--hlo", action="store_true")
     ap.add_argument("--scopes", action="store_true", help="also sum kernel time by stage (material kind, emitter, ray query)")
     ap.add_argument("--render", type=int, default=0, metavar="SPP", help="profile a whole render at SPP")
+    ap.add_argument(
+        "--loops", action="store_true",
+        help="with --render: leaf kernels grouped by run count (one group ~ one loop body), time between kernels",
+    )
     args = ap.parse_args(argv)
     if args.render:
         return profile_render(args)
