@@ -158,7 +158,7 @@ def scope_times(compiled_text: str, totals: dict) -> dict:
     their spans enclose kernels."""
     scopes: dict = collections.defaultdict(float)
     for name, opcode, rest in _INSTRUCTION.findall(compiled_text):
-        if name not in totals or opcode in ("conditional", "while", "call"):
+        if name not in totals or opcode in _CONTAINERS:
             continue
         m = re.search(r'op_name="([^"]+)"', rest)
         scopes[scope_of(m.group(1) if m else "")] += totals[name]

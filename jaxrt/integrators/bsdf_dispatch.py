@@ -44,10 +44,12 @@ from jaxrt.scene.compile import Scene, SceneSpec
 CHUNK = 512
 
 
-def _with_shared_choices(spec: SceneSpec, kind: str, p: dict) -> dict:
-    """`p` with the choices every row of `kind` shares as Python values, so that only
-    their code is traced (:func:`jaxrt.materials.shared_choices`)."""
-    return p | {key: value for k, key, value in spec.material_choices if k == kind}
+def _kind_params(scene: Scene, spec: SceneSpec, kind: str, material: jax.Array, uv: jax.Array) -> dict:
+    """The BSDF parameters of `kind` at each lane (:func:`_params`), with the choices
+    every row of the kind shares as Python values, so that only their code is traced
+    (:func:`jaxrt.materials.shared_choices`)."""
+    shared = {key: value for k, key, value in spec.material_choices if k == kind}
+    return _params(scene, kind, material, uv) | shared
 
 
 def _params(scene: Scene, kind: str, material: jax.Array, uv: jax.Array) -> dict:
@@ -166,7 +168,7 @@ def eval_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, wo, order: KindOr
     With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
     unshaded get zeros."""
     def run(kind, material, uv, wi, wo):
-        p = _with_shared_choices(spec, kind, _params(scene, kind, material, uv))
+        p = _kind_params(scene, spec, kind, material, uv)
         return BY_KIND[kind].eval(p, wi, wo), BY_KIND[kind].pdf(p, wi, wo)
 
     return _by_kind(scene, spec, order, run, material, uv, wi, wo)
@@ -177,7 +179,7 @@ def sample_bsdf(scene: Scene, spec: SceneSpec, material, uv, wi, u_lobe, u, orde
     With an `order` (:func:`kind_order`, scenes of several kinds), lanes it marks
     unshaded get a failed sample (all zeros)."""
     def run(kind, material, uv, wi, u_lobe, u):
-        return BY_KIND[kind].sample(_with_shared_choices(spec, kind, _params(scene, kind, material, uv)), wi, u_lobe, u)
+        return BY_KIND[kind].sample(_kind_params(scene, spec, kind, material, uv), wi, u_lobe, u)
 
     return _by_kind(scene, spec, order, run, material, uv, wi, u_lobe, u, barrier=True)
 
@@ -194,7 +196,7 @@ def eval_and_sample_bsdf(
     the density may differ from :func:`eval_bsdf`'s by float rounding (the kinds'
     code is fused differently)."""
     def run(kind, material, uv, wi, wo, u_lobe, u):
-        p = _with_shared_choices(spec, kind, _params(scene, kind, material, uv))
+        p = _kind_params(scene, spec, kind, material, uv)
         bsdf = BY_KIND[kind]
         return (bsdf.eval(p, wi, wo), bsdf.pdf(p, wi, wo)), bsdf.sample(p, wi, u_lobe, u)
 
