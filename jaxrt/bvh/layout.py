@@ -73,7 +73,8 @@ def threaded_nodes(bvh: BuildBVH) -> np.ndarray:
     leaf_word = np.where(
         bvh.left < 0, bvh.prim_start * (1 << LEAF_COUNT_BITS) + bvh.prim_count, 0
     )
-    if leaf_word.max() >= 2**31:
+    # The walk steps through a leaf by adding 2**LEAF_COUNT_BITS - 1 to its word.
+    if leaf_word.max() >= 2**31 - (1 << LEAF_COUNT_BITS):
         raise ValueError("too many primitives for the packed leaf word")
     rows = np.zeros((N_OCTANTS * m, 8), dtype=np.float32)
     ints = rows.view(np.int32)

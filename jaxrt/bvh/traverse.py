@@ -38,6 +38,18 @@ visit took envmap-sun's 64-spp render to 0.94x and spot-point's to 0.90x; a thir
 cost more than it saved (1.04-1.05x against two); answers bit-identical
 (2026-12-18).
 
+Each test in a step is one kernel with one output (the triangle test's distance,
+the box visit's next row and entered leaf as two rows of one array), and a slot's
+leaves are two packed leaf words instead of four indices: XLA:CPU emits a kernel per
+output of a fused computation, and a step that runs every test went from 46 kernels
+to 25.  The
+barycentrics, which only the nearest hit needs, are computed once per ray after the
+walk.  Renders (in-process, alternating, 8 rounds, min / median): envmap-sun 0.94x /
+0.90x, spot-point 1.03x / 0.95x, glass-caustic and mis-plates 0.99-1.02x (their
+rays meet few triangles); answers bit-identical (2026-12-21).  The kernel count
+alone did not decide it: with the triangle rows gathered inside the test's kernel
+the walk had as few kernels and rendered 1.03-1.10x slower.
+
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.
 """
@@ -54,7 +66,7 @@ from jax import lax
 
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
-from jaxrt.bvh.triangle import ShearedRay, intersect_triangles, permuted_triangles, shear_ray
+from jaxrt.bvh.triangle import ShearedRay, barycentrics, hit_distance, intersect_triangles, permuted_triangles, shear_ray
 from jaxrt.bvh.analytic import WithAnalytic
 from jaxrt.bvh.disks import disk_query
 from jaxrt.bvh.spheres import sphere_query
@@ -168,6 +180,7 @@ def _root_row(direction: jax.Array, n_nodes: jax.Array) -> jax.Array:
 # Columns of the packed per-ray row: one gather loads a ray into a slot.
 _O, _INV, _OP, _SHEAR, _TMIN, _TMAX, _ROOT, _KZ = 0, 3, 6, 9, 12, 13, 14, 15
 _RAY_COLUMNS = 16
+_LEAF_COUNT_MASK = (1 << LEAF_COUNT_BITS) - 1
 
 
 def _pack_rays(bvh, origins, directions, t_min, t_max):
@@ -239,101 +252,92 @@ def _traverse(
         return dict(
             ray=jnp.where(live, ray, n_rays),
             node=jnp.where(live, ints[:, 0] + skip_root, -1),
-            tri=jnp.zeros(m, i32),
-            tri_end=jnp.zeros(m, i32),
-            pend_start=jnp.zeros(m, i32),
-            pend_end=jnp.zeros(m, i32),
+            # The leaf being tested and the one waiting, as leaf words
+            # (first triangle << LEAF_COUNT_BITS | triangles left; 0: none).
+            leaf=jnp.zeros(m, i32),
+            waiting=jnp.zeros(m, i32),
             t=jnp.where(live, row[:, _TMAX], -jnp.inf),
             prim=jnp.full(m, -1, i32),
-            b1=jnp.zeros(m, f32),
-            b2=jnp.zeros(m, f32),
             tri_base=ints[:, 1] * n_tris,
             # Structure of arrays: one contiguous (k,) array per ray constant.  Column
             # slices of a (k, 16) row would be strided reads in every fused loop.
             **{f"r{c}": row[:, c] for c in range(_TMAX)},
         )
 
+    def left(word):
+        return word & _LEAF_COUNT_MASK
+
     def step(s):
-        k = s["tri"].shape[0]  # this phase's slot count
+        k = s["leaf"].shape[0]  # this phase's slot count
         col = lambda c: jnp.stack([s[f"r{c + i}"] for i in range(3)], axis=-1)  # noqa: E731
         o, inv_d, t_min_s = col(_O), col(_INV), s[f"r{_TMIN}"]
-        in_leaf = s["tri"] < s["tri_end"]
-        # Triangle work (masked off for slots with no leaf queued).  Both tests run
-        # inside a `cond`: XLA's CPU fusion would otherwise duplicate each test into
-        # every one of its consumers (we measured the triangle test computed six times
-        # per step); a control-flow boundary makes it compute once and materialise
-        # its outputs.  The predicate also skips a test no slot needs this step.
-        def triangle_test():
-            tri = bvh.triangles[s["tri_base"] + jnp.minimum(s["tri"], n_tris - 1)]
-            ray = ShearedRay(kz=None, origin=col(_OP), shear=col(_SHEAR))
-            return intersect_triangles(tri, ray, t_min_s, s["t"])
+        leaf = s["leaf"]
+        in_leaf = left(leaf) != 0
+        # Each test is a `cond` with one output.  The cond: XLA's CPU fusion would
+        # otherwise copy a test into every one of its consumers (we measured the
+        # triangle test computed six times per step); its operands and results are
+        # buffers, computed once.  One output: XLA:CPU emits a kernel per output
+        # of a fused computation, so a test with four outputs (hit, t, b1, b2) was
+        # nine kernels and is now one (the barycentrics are computed once per ray,
+        # after the walk).  The predicate also skips a test no slot needs.
+        #
+        # The triangle rows are gathered outside the test, as the cond's operand,
+        # so in a kernel of their own: gathered inside the test's kernel, they
+        # made it slower than the nine (renders 1.03-1.10x).
+        tri = bvh.triangles[s["tri_base"] + jnp.minimum(leaf >> LEAF_COUNT_BITS, n_tris - 1)]
 
-        def no_triangle():
-            return jnp.zeros(k, bool), s["t"], s["b1"], s["b2"]
+        def triangle_test(tri):
+            return hit_distance(tri, ShearedRay(kz=None, origin=col(_OP), shear=col(_SHEAR)))
 
-        hit, t_hit, b1, b2 = lax.cond(jnp.any(in_leaf), triangle_test, no_triangle)
-        hit = in_leaf & hit
+        t_hit = lax.cond(jnp.any(in_leaf), triangle_test, lambda tri: jnp.full(k, jnp.inf, f32), tri)
+        hit = in_leaf & (t_hit >= t_min_s) & (t_hit < s["t"])
         t = jnp.where(hit, t_hit, s["t"])
-        prim = jnp.where(hit, s["tri"], s["prim"])
-        nb1 = jnp.where(hit, b1, s["b1"])
-        nb2 = jnp.where(hit, b2, s["b2"])
-        tri_i = jnp.where(in_leaf, s["tri"] + 1, s["tri"])
-        tri_end = s["tri_end"]
+        prim = jnp.where(hit, leaf >> LEAF_COUNT_BITS, s["prim"])
+        # The next triangle, one fewer left.
+        leaf = jnp.where(in_leaf, leaf + ((1 << LEAF_COUNT_BITS) - 1), leaf)
 
         # Node work, in the same step: a slot walks on while its leaf's triangles are
-        # tested, until it has a second leaf waiting (`pending`).  The box test uses
-        # the distance from before this step's triangle test, which culls no less
-        # safely (it is never nearer than the true one).
-        node = s["node"]
-        pend_start, pend_end = s["pend_start"], s["pend_end"]
-        do_node = (node >= 0) & (pend_start >= pend_end)
+        # tested, until it has a second leaf waiting.  The box test uses the distance
+        # from before this step's triangle test, which culls no less safely (it is
+        # never nearer than the true one).
+        node, waiting = s["node"], s["waiting"]
+        do_node = (node >= 0) & (waiting == 0)
 
         def box_test(node):
             node_row = bvh.nodes[jnp.clip(node, 0, n_rows - 1)]
             words = lax.bitcast_convert_type(node_row[:, 6:8], i32)
             box_hit = _slab(node_row[:, 0:3], node_row[:, 3:6], o, inv_d, t_min_s, s["t"])
-            return box_hit, words[:, 0], words[:, 1]
-
-        def no_box(node):
-            return jnp.zeros(k, bool), jnp.full(k, -1, i32), jnp.zeros(k, i32)
+            is_leaf = words[:, 1] != 0
+            # One output, two rows: the next row of the walk, and the leaf word of a
+            # leaf whose box is hit (else 0).
+            return jnp.stack(
+                [jnp.where(box_hit & ~is_leaf, node + 1, words[:, 0]), jnp.where(box_hit & is_leaf, words[:, 1], 0)]
+            )
 
         for _ in range(node_visits):
-            box_hit, miss, leaf = lax.cond(jnp.any(do_node), box_test, no_box, node)
-            is_leaf = leaf != 0
-            enter = do_node & box_hit & is_leaf
-            start = leaf >> LEAF_COUNT_BITS
-            count = leaf & ((1 << LEAF_COUNT_BITS) - 1)
-            pend_start = jnp.where(enter, start, pend_start)
-            pend_end = jnp.where(enter, start + count, pend_end)
-            node = jnp.where(do_node, jnp.where(box_hit & ~is_leaf, node + 1, miss), node)
+            visit = lax.cond(jnp.any(do_node), box_test, lambda node: jnp.zeros((2, k), i32), node)
+            enter = do_node & (visit[1] != 0)
+            waiting = jnp.where(enter, visit[1], waiting)
+            node = jnp.where(do_node, visit[0], node)
             # A further visit in the same step, unless this one queued a leaf (there
             # is one waiting slot) or ended the walk.
             do_node = do_node & ~enter & (node >= 0)
         # A finished leaf gives way to the waiting one.
-        advance = (tri_i >= tri_end) & (pend_start < pend_end)
-        tri_i = jnp.where(advance, pend_start, tri_i)
-        tri_end = jnp.where(advance, pend_end, tri_end)
-        pend_start = jnp.where(advance, pend_end, pend_start)
+        advance = (left(leaf) == 0) & (waiting != 0)
+        leaf = jnp.where(advance, waiting, leaf)
+        waiting = jnp.where(advance, 0, waiting)
 
         if any_hit:
             # The first hit answers an occlusion query: stop walking.
             node = jnp.where(hit, -1, node)
-            tri_end = jnp.where(hit, tri_i, tri_end)
-            pend_start = jnp.where(hit, pend_end, pend_start)
-        return dict(
-            s, node=node, tri=tri_i, tri_end=tri_end, pend_start=pend_start, pend_end=pend_end,
-            t=t, prim=prim, b1=nb1, b2=nb2,
-        )
+            leaf = jnp.where(hit, 0, leaf)
+            waiting = jnp.where(hit, 0, waiting)
+        return dict(s, node=node, leaf=leaf, waiting=waiting, t=t, prim=prim)
 
     def active(s):
-        return (s["node"] >= 0) | (s["tri"] < s["tri_end"]) | (s["pend_start"] < s["pend_end"])
+        return (s["node"] >= 0) | (left(s["leaf"]) != 0) | (s["waiting"] != 0)
 
-    out0 = (
-        jnp.full(n_rays, jnp.inf, f32),
-        jnp.full(n_rays, -1, i32),
-        jnp.zeros(n_rays, f32),
-        jnp.zeros(n_rays, f32),
-    )
+    out0 = (jnp.full(n_rays, jnp.inf, f32), jnp.full(n_rays, -1, i32))
 
     def cond(carry):
         s, _, next_ray, _ = carry
@@ -365,13 +369,11 @@ def _traverse(
     def write(out, s, done):
         """`out` with the answers of the slots `done` stored at their rays."""
         idx = jnp.where(done & (s["ray"] < n_rays), s["ray"], n_rays)  # n_rays is out of range: dropped
-        t_o, p_o, b1_o, b2_o = out
+        t_o, p_o = out
         found = s["prim"] >= 0
         return (
             t_o.at[idx].set(jnp.where(found, s["t"], jnp.inf), mode="drop"),
             p_o.at[idx].set(s["prim"], mode="drop"),
-            b1_o.at[idx].set(s["b1"], mode="drop"),
-            b2_o.at[idx].set(s["b2"], mode="drop"),
         )
 
     def body(carry):
@@ -389,7 +391,7 @@ def _traverse(
     s0 = load(jnp.arange(k, dtype=i32))
     carry = (s0, out0, jnp.asarray(k, i32), jnp.asarray(0, i32))
     if not tail_widths:
-        _, (t, prim, b1, b2), _, iterations = lax.while_loop(cond, body, carry)
+        _, (t, prim), _, iterations = lax.while_loop(cond, body, carry)
     else:
         # The tail: when the batch runs dry, slots finish one by one, and a step of k
         # slots costs about the same however few of them still walk (lane
@@ -408,8 +410,14 @@ def _traverse(
                 (s, iterations),
             )
             out = write(out, s, ~active(s))
-        t, prim, b1, b2 = out
-    prim = jnp.where(prim >= 0, bvh.prim_ids[jnp.maximum(prim, 0)], -1)
+        t, prim = out
+    # The barycentrics of the hits, once per ray (see `hit_distance`).
+    found = prim >= 0
+    kz = lax.bitcast_convert_type(rays[:, _KZ], i32)
+    tri = bvh.triangles[kz * n_tris + jnp.maximum(prim, 0)]
+    b1, b2 = barycentrics(tri, ShearedRay(kz=None, origin=rays[:, _OP : _OP + 3], shear=rays[:, _SHEAR : _SHEAR + 3]))
+    b1, b2 = jnp.where(found, b1, 0.0), jnp.where(found, b2, 0.0)
+    prim = jnp.where(found, bvh.prim_ids[jnp.maximum(prim, 0)], -1)
     # `iterations` (loop trips of `steps_per_refill` steps, over all phases) is for
     # benchmarks.
     return t, prim, b1, b2, iterations

@@ -141,13 +141,47 @@ def intersect_triangles(
     **Returns:** ``(hit, t, b1, b2)``, each (n,): whether it hits, the ray parameter,
     and the barycentric weights of v1 and v2 (v0's is ``1 - b1 - b2``).
     """
-    u, v, w, big_t = edge_functions(
+    u, v, w, big_t = materialize(_edges(tri, ray))
+    t, ok, b1, b2 = _from_edges(u, v, w, big_t, t_min)
+    return ok & (t < t_max), t, b1, b2
+
+
+def hit_distance(tri: jax.Array, ray: ShearedRay) -> jax.Array:
+    """The ray parameter where each ray meets its triangle, +inf where it passes
+    outside it (shapes as in :func:`intersect_triangles`); it hits if
+    ``t_min <= t < t_max``.
+
+    The same test and the same t as :func:`intersect_triangles`, as one output: XLA's
+    CPU back end makes one kernel per output of an elementwise computation, so the
+    BVH walk, which needs only the distance each step, computes the whole test in
+    one kernel, and the barycentrics once per ray at the end
+    (:func:`barycentrics`).  (The interval is left to the caller: a division read
+    twice, by the interval test and by the answer, is computed in a kernel of its
+    own, and the edge functions once more in the next.)
+    """
+    u, v, w, big_t = _edges(tri, ray)
+    inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
+    det = u + v + w
+    return jnp.where(inside & (det != 0), big_t / jnp.where(det == 0, 1.0, det), jnp.inf)
+
+
+def barycentrics(tri: jax.Array, ray: ShearedRay) -> tuple[jax.Array, jax.Array]:
+    """The weights (b1, b2) of v1 and v2 where each ray meets its triangle's plane,
+    as :func:`intersect_triangles` computes them."""
+    _, _, b1, b2 = _from_edges(*_edges(tri, ray), jnp.zeros((), jnp.float32))
+    return b1, b2
+
+
+def _edges(tri, ray):
+    return edge_functions(
         [tri[..., c] for c in range(9)], [ray.origin[..., c] for c in range(3)], [ray.shear[..., c] for c in range(3)]
     )
-    u, v, w, big_t = materialize((u, v, w, big_t))
+
+
+def _from_edges(u, v, w, big_t, t_min):
+    """(t, whether the ray hits at t >= t_min, b1, b2) from the edge functions."""
     inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
     det = u + v + w
     safe_det = jnp.where(det == 0, 1.0, det)
     t = big_t / safe_det
-    hit = inside & (det != 0) & (t >= t_min) & (t < t_max)
-    return hit, t, v / safe_det, w / safe_det
+    return t, inside & (det != 0) & (t >= t_min), v / safe_det, w / safe_det
