@@ -54,6 +54,25 @@ EPS = 1e-2
 OFFSET = {"far-offset": {"ox": 1e4, "oy": 1e4, "oz": 1e4}}
 
 
+def machine() -> str:
+    """The CPU the ratios were measured on: they depend on it.  The same code gave
+    2.98-3.04x on the machine of 2026-12-18 and 5.6x on the next one (AMD EPYC
+    family 25 with AVX-512), where Mitsuba rendered 1.2-1.8x faster and jaxrt did not."""
+    info = {}
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            info.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    flags = info.get("flags", "").split()
+    return (
+        f"{info.get('model name', 'unknown CPU')} (family {info.get('cpu family', '?')}, model {info.get('model', '?')}), "
+        f"{len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()} cores, "
+        f"AVX-512 {'yes' if 'avx512f' in flags else 'no'}"
+    )
+
+
 def rel_mse(x, ref):
     return float(np.mean((np.asarray(x, np.float64) - ref) ** 2 / (ref**2 + EPS)))
 
@@ -124,6 +143,7 @@ def main() -> int:
     print(
         f"jaxrt {jaxrt.__version__} vs Mitsuba {mi.__version__} llvm_ad_rgb, {args.spp} spp, {args.repeats} seeds each, "
         f"time: the fastest of {max(args.repeats, args.timings)} renders each, taken in turn\n"
+        f"on {machine()}\n"
     )
     print("| scene | relMSE jaxrt | relMSE Mitsuba | ratio at equal spp | ratio of medians | jaxrt s | Mitsuba s | jaxrt compile s | time to equal error |")
     print("|---|---|---|---|---|---|---|---|---|")
