@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
@@ -99,6 +100,43 @@ def atan2(y: Array, x: Array) -> Array:
     a = jnp.where(steep, math.pi / 2 - a, a)
     a = jnp.where(jnp.signbit(x), math.pi - a, a)
     return jnp.copysign(a, y)
+
+
+# XLA:CPU (jaxlib 0.10) calls libm's scalar sinf, cosf and sincosf for jnp.sin and
+# jnp.cos: 7 % of a glass-caustic render went to them (perf, 2026-12-21).  Below, the
+# same in float32 as elementwise operations, which XLA vectorises.
+_PIO2 = (1.5703125, 4.837512969970703125e-4, 7.54978995489188216e-8)  # pi / 2 in three parts
+
+
+@jax.custom_jvp
+def sincos(x: Array) -> tuple[Array, Array]:
+    """``(jnp.sin(x), jnp.cos(x))``, within 2.5e-7 of the exact values for float32
+    ``|x| <= 1000`` (tests/test_fusion.py); the derivative is exact (``cos``, ``-sin``).
+    Float64 inputs go to ``jnp.sin`` and ``jnp.cos``.
+
+    The angle is reduced to ``[-pi/4, pi/4]`` by a multiple ``j`` of pi/2 subtracted in
+    three parts (exact for the first two, Cody and Waite), then Cephes' minimax
+    polynomials for sin and cos there, swapped and negated by ``j mod 4``.
+    """
+    if jnp.result_type(x) == jnp.float64:
+        return jnp.sin(x), jnp.cos(x)
+    x = jnp.asarray(x, jnp.float32)
+    j = jnp.round(x * (2 / math.pi))
+    y = ((x - j * _PIO2[0]) - j * _PIO2[1]) - j * _PIO2[2]
+    z = y * y
+    s = ((-1.9515295891e-4 * z + 8.3321608736e-3) * z - 1.6666654611e-1) * z * y + y
+    c = ((2.443315711809948e-5 * z - 1.388731625493765e-3) * z + 4.166664568298827e-2) * z * z - 0.5 * z + 1.0
+    q = j.astype(jnp.int32) & 3
+    sin = jnp.where(q == 0, s, jnp.where(q == 1, c, jnp.where(q == 2, -s, -c)))
+    cos = jnp.where(q == 0, c, jnp.where(q == 1, -s, jnp.where(q == 2, -c, s)))
+    return sin, cos
+
+
+@sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    s, c = sincos(x)
+    return (s, c), (c * dx, -s * dx)
 
 
 def acos(c: Array) -> Array:

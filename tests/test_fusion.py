@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxrt.vecmath import acos, atan2, component_any, component_max, component_sum, dot, first_minimum, mat_vec
+from jaxrt.vecmath import acos, atan2, component_any, component_max, component_sum, dot, first_minimum, mat_vec, sincos
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -95,6 +95,30 @@ def test_atan2_and_acos_gradients_match_finite_differences_and_the_derivative():
         assert np.isfinite(float(ga(jnp.float64(1.0)))) and np.isfinite(float(ga(jnp.float64(-1.0))))
 
 
+def test_sincos_equals_numpy_to_float32_rounding_and_differentiates_exactly():
+    rng = np.random.default_rng(4)
+    # Dense over the warps' angles, wide over the contract, and every multiple of
+    # pi / 4 (the reduction's quadrant boundaries) with its float32 neighbours.
+    k = np.arange(-1200, 1201) * (np.pi / 4)
+    edges = np.concatenate([np.nextafter(k.astype(np.float32), np.float32(-np.inf)), k.astype(np.float32),
+                            np.nextafter(k.astype(np.float32), np.float32(np.inf))])
+    x = np.concatenate([np.linspace(0, 2 * np.pi, 400_001), rng.uniform(-1000, 1000, 400_000), edges]).astype(np.float32)
+    s, c = (np.asarray(v, np.float64) for v in jax.jit(sincos)(jnp.asarray(x)))
+    np.testing.assert_allclose(s, np.sin(x.astype(np.float64)), rtol=0, atol=2.5e-7)
+    np.testing.assert_allclose(c, np.cos(x.astype(np.float64)), rtol=0, atol=2.5e-7)
+    # Small angles keep their relative accuracy (sin x = x; the sign of a zero is
+    # not kept: sin(-0) gives +0).
+    tiny = np.array([1e-30, 1e-10, -3e-6, 1e-3], np.float32)
+    np.testing.assert_allclose(np.asarray(sincos(jnp.asarray(tiny))[0]), np.sin(tiny.astype(np.float64)), rtol=2e-7)
+    # The derivative is cos and -sin, and float64 goes to jnp's sin and cos.
+    g = jax.grad(lambda t: sincos(t)[0] + 3.0 * sincos(t)[1])
+    for t in (0.3, 2.0, -5.5):
+        assert float(g(jnp.float32(t))) == pytest.approx(np.cos(t) - 3.0 * np.sin(t), abs=1e-6)
+    with jax.enable_x64(True):
+        t = jnp.linspace(-10.0, 10.0, 101, dtype=jnp.float64)
+        assert np.array_equal(np.asarray(sincos(t)[0]), np.asarray(jnp.sin(t)))
+
+
 def test_first_minimum_is_argmin_with_its_ties():
     rng = np.random.default_rng(2)
     x = rng.integers(0, 4, size=(7, 256)).astype(np.float32)  # many ties
@@ -144,6 +168,8 @@ def test_compiled_path_vertex_has_no_library_reductions_and_keeps_its_barriers(s
     vertex without them took 2.4x the time."""
     hlo = _compiled_vertex(scene_file)
     assert "__ynn_fusion" not in hlo
+    # Nor libm's scalar sine and cosine (jaxrt.vecmath.sincos replaces them).
+    assert " sine(" not in hlo and " cosine(" not in hlo
     # Before the hand-offs were materialised these vertices compiled to 8 and 9
     # conditionals (random draws, the triangle list's ray setup); now 21 and 28.
     assert hlo.count(" conditional(") >= 16

@@ -70,16 +70,22 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     total = p_this + p_other
     balance = p_this / jnp.where(total > 0, total, 1.0)
 
-    def power():
-        pt = jnp.power(jnp.maximum(p_this, 0.0), beta)
-        po = jnp.power(jnp.maximum(p_other, 0.0), beta)
+    def power(raise_to):
+        pt, po = raise_to(jnp.maximum(p_this, 0.0)), raise_to(jnp.maximum(p_other, 0.0))
         return pt / jnp.where(pt + po > 0, pt + po, 1.0)
 
     # The two powers only under the power heuristic: XLA:CPU's pow is as costly as
     # the rest of the weight fifteen times over (0.11 against 0.007 ms for 8192
-    # lanes, and three weights per path vertex).  Likewise a chain of selects on the
-    # mode, not a stack of every mode's weight and a gather from it.
-    power_weight = jax.lax.cond(mode == _POWER, power, lambda: jnp.zeros_like(p_this))
+    # lanes, and three weights per path vertex): a call to libm's scalar powf per
+    # element.  So the usual beta = 2 (Veach's, and Mitsuba's fixed choice) squares.
+    # Likewise a chain of selects on the mode, not a stack of every mode's weight and
+    # a gather from it.
+    def power_any_beta():
+        return jax.lax.cond(
+            beta == 2.0, lambda: power(lambda p: p * p), lambda: power(lambda p: jnp.power(p, beta))
+        )
+
+    power_weight = jax.lax.cond(mode == _POWER, power_any_beta, lambda: jnp.zeros_like(p_this))
     wins = p_this >= p_other if this_is_nee else p_this > p_other
     w = jnp.where(mode == _BALANCE, balance, jnp.where(mode == _POWER, power_weight, wins.astype(p_this.dtype)))
     w = jnp.where(mode == _UNIFORM, 0.5, w)

@@ -53,7 +53,7 @@ from jaxtyping import Array, ArrayLike, Float
 from jaxrt.fusion import materialize
 from jaxrt.lights.selection import REC709_LUMINANCE
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
-from jaxrt.vecmath import atan2, dot, mat_vec
+from jaxrt.vecmath import atan2, dot, mat_vec, sincos
 
 __all__ = [
     "CONVENTIONS",
@@ -108,8 +108,9 @@ def uv_to_direction(uv: Float[ArrayLike, "... 2"], convention: str = "mitsuba") 
     uv = jnp.asarray(uv, jnp.float32)
     azimuth = (2 * math.pi) * (uv[..., 0] - _U_OFFSET[convention])
     polar = math.pi * uv[..., 1]
-    s = jnp.sin(polar)
-    return jnp.stack([s * jnp.sin(azimuth), jnp.cos(polar), -s * jnp.cos(azimuth)], axis=-1)
+    s, c = sincos(polar)
+    sin_a, cos_a = sincos(azimuth)
+    return jnp.stack([s * sin_a, c, -s * cos_a], axis=-1)
 
 
 @jax.tree_util.register_dataclass

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxrt.sampling.warp import coordinate_system, square_to_uniform_sphere
-from jaxrt.vecmath import dot
+from jaxrt.vecmath import dot, sincos
 
 
 def _cone(p, center, radius):
@@ -52,7 +52,8 @@ def sample_sphere_cone(p, center, radius, u) -> tuple[jax.Array, jax.Array]:
     sin_t = jnp.sqrt(jnp.maximum(a * (2.0 - a), 0.0))
     phi = 2.0 * math.pi * u[:, 1]
     s, t = coordinate_system(axis)
-    local = sin_t[:, None] * (jnp.cos(phi)[:, None] * s + jnp.sin(phi)[:, None] * t) + cos_t[:, None] * axis
+    sin_p, cos_p = sincos(phi)
+    local = sin_t[:, None] * (cos_p[:, None] * s + sin_p[:, None] * t) + cos_t[:, None] * axis
     direction = jnp.where(outside[:, None], local, square_to_uniform_sphere(u))
     density = jnp.where(outside, 1.0 / (2.0 * math.pi * one_minus), 1.0 / (4.0 * math.pi))
     return direction, density

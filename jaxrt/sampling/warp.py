@@ -21,7 +21,7 @@ import math
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.vecmath import atan2, dot, safe_sqrt
+from jaxrt.vecmath import atan2, dot, safe_sqrt, sincos
 
 __all__ = [
     "square_to_uniform_disk_concentric",
@@ -86,7 +86,8 @@ def square_to_uniform_disk_concentric(u: Float[ArrayLike, "... 2"]) -> Float[Arr
     centre = r == 0
     phi = (math.pi / 4) * rp / jnp.where(centre, 1, r)
     phi = jnp.where(steep, math.pi / 2 - phi, phi)
-    return jnp.stack([r * jnp.cos(phi), r * jnp.sin(phi)], axis=-1)
+    sin, cos = sincos(phi)
+    return jnp.stack([r * cos, r * sin], axis=-1)
 
 
 def square_to_uniform_disk_concentric_pdf(p: Float[ArrayLike, "... 2"]) -> Float[Array, "..."]:
@@ -173,15 +174,18 @@ def square_to_uniform_ngon(
     theta0 = rotation + k * (2 * math.pi / blades)
     theta1 = theta0 + 2 * math.pi / blades
     s = safe_sqrt(a)
-    x = s * ((1 - b) * jnp.cos(theta0) + b * jnp.cos(theta1))
-    y = s * ((1 - b) * jnp.sin(theta0) + b * jnp.sin(theta1))
+    s0, c0 = sincos(theta0)
+    s1, c1 = sincos(theta1)
+    x = s * ((1 - b) * c0 + b * c1)
+    y = s * ((1 - b) * s0 + b * s1)
     return jnp.stack([x, y], axis=-1)
 
 
 def _ngon_edge_normals(blades: int, rotation: Array) -> Array:
     """(blades, 2) outward unit normals of the n-gon's edges (edge k joins vertex k, k+1)."""
     angle = rotation + (2 * jnp.arange(blades, dtype=rotation.dtype) + 1) * (math.pi / blades)
-    return jnp.stack([jnp.cos(angle), jnp.sin(angle)], axis=-1)
+    sin, cos = sincos(angle)
+    return jnp.stack([cos, sin], axis=-1)
 
 
 def square_to_uniform_ngon_pdf(
@@ -230,7 +234,7 @@ def uniform_ngon_to_square(
     k = jnp.clip(jnp.floor(alpha * (blades / (2 * math.pi))), 0, blades - 1)
     theta0 = rotation + k * (2 * math.pi / blades)
     theta1 = theta0 + 2 * math.pi / blades
-    c0, s0, c1, s1 = jnp.cos(theta0), jnp.sin(theta0), jnp.cos(theta1), jnp.sin(theta1)
+    (s0, c0), (s1, c1) = sincos(theta0), sincos(theta1)
     # p = wa v_k + wb v_{k+1}; the 2x2 determinant is sin(2 pi / blades) > 0.
     inv_det = 1.0 / math.sin(2 * math.pi / blades)
     wa = (x * s1 - y * c1) * inv_det
@@ -295,8 +299,8 @@ def square_to_uniform_sphere(u: Float[ArrayLike, "... 2"]) -> Float[Array, "... 
     u = _as_float(u)
     z = 1 - 2 * u[..., 1]
     r = safe_sqrt(1 - z * z)
-    phi = (2 * math.pi) * u[..., 0]
-    return jnp.stack([r * jnp.cos(phi), r * jnp.sin(phi), z], axis=-1)
+    sin, cos = sincos((2 * math.pi) * u[..., 0])
+    return jnp.stack([r * cos, r * sin, z], axis=-1)
 
 
 def square_to_uniform_sphere_pdf(v: Float[ArrayLike, "... 3"]) -> Float[Array, "..."]:
