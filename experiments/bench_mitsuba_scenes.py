@@ -13,7 +13,9 @@ reference (scenes/mitsuba/references/, high spp), relMSE = mean of (x - ref)^2 /
 - relMSE ratio at equal spp (jaxrt / Mitsuba; goal <= 1.1: as good per sample), of
   the means over seeds and of the medians (the JSON keeps every seed's relMSE);
 - render time of each: the fastest of `--timings` renders (the seeds' renders and
-  more), Mitsuba's and jaxrt's taken in turn, so that both see the same machine
+  more), Mitsuba's and jaxrt's taken in turn, each after `--settle` idle seconds
+  (so that neither runs beside the other's still-spinning threads), so that both
+  see the same machine
   (this machine is shared: a renderer's time moved by up to 1.5x between runs, and
   timing one renderer's renders after the other's put that drift into the ratio).
   Warm: Mitsuba's JIT by an untimed render at the same spp, jaxrt's XLA compile by a
@@ -124,6 +126,9 @@ def main() -> int:
     parser.add_argument(
         "--timings", type=int, default=5, help="timed renders per renderer, in turn with the other's; the fastest counts"
     )
+    parser.add_argument(
+        "--settle", type=float, default=1.0, help="seconds idle before each timed render (the other renderer's threads wind down)"
+    )
     parser.add_argument("--only", nargs="*")
     parser.add_argument(
         "--variance-spp", type=int, default=0, help="also estimate each renderer's per-sample variance from this many samples"
@@ -171,9 +176,15 @@ def main() -> int:
         m_err, m_time, j_err, j_time = [], [], [], []
         # Seeds 0 .. repeats-1 are scored; renders past them are timed only.
         for s in range(max(args.repeats, args.timings)):
+            # Each renderer's threads keep spinning for a while after a render: jaxrt
+            # right after a Mitsuba render took 1.14x (glass-caustic) and 1.24x
+            # (mis-plates) its time after its own render, 1.0-1.08x after a pause of
+            # 0.5 s (2026-12-21).  So both renderers' timed renders start after one.
+            time.sleep(args.settle)
             t = time.perf_counter()
             img = np.asarray(mi.render(ms, spp=args.spp, seed=s))
             m_time.append(time.perf_counter() - t)
+            time.sleep(args.settle)
             r = jaxrt.render(js, seed=s, progress=False)
             j_time.append(r.render_seconds)
             if s < args.repeats:
