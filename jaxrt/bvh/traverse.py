@@ -47,7 +47,7 @@ ray after the walk.  Renders (in-process, alternating, 8 rounds, min / median): 
 0.90x, spot-point 1.03x / 0.95x, glass-caustic and mis-plates 0.99-1.02x (their
 rays meet few triangles); answers bit-identical (2026-12-21).  The kernel count
 alone did not decide it: with the triangle rows gathered inside the test's kernel
-the walk had as few kernels and rendered 1.03-1.10x slower.
+the walk had as few kernels and rendered 1.10-1.13x slower.
 
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.
@@ -282,7 +282,7 @@ def _traverse(
         #
         # The triangle rows are gathered outside the test, as the cond's operand,
         # so in a kernel of their own: gathered inside the test's kernel, they
-        # made it slower than the nine (renders 1.03-1.10x).
+        # made it slower than the nine (renders 1.10-1.13x).
         tri = bvh.triangles[s["tri_base"] + jnp.minimum(leaf >> LEAF_COUNT_BITS, n_tris - 1)]
 
         def triangle_test(tri):
