@@ -136,31 +136,34 @@ def test_walk_test_pieces_equal_the_full_triangle_test(case):
     the interval left to the caller) and the barycentrics it computes once per ray
     after the walk are the full test's answers bit for bit: same hits, same t, same
     b1 and b2, on every ray kind of this mesh against a triangle it hits or grazes."""
-    from jaxrt.bvh.triangle import barycentrics, hit_distance, intersect_triangles, permute_axes, shear_ray
-
     name, tris, origins, dirs, slices, bvh, hit, ref = case
-    prim = np.asarray(ref.prim)
-    # Each ray against the triangle brute force found, or a random one on a miss.
+    # 20000 of the rays, all kinds, the same count for every mesh: one compile.
     rng = np.random.default_rng(5)
+    rows = np.sort(rng.choice(len(origins), 20_000, replace=False))
+    origins, dirs, prim = origins[rows], dirs[rows], np.asarray(ref.prim)[rows]
+    # Each ray against the triangle brute force found, or a random one on a miss.
     pick = np.where(prim >= 0, prim, rng.integers(0, len(tris), prim.shape))
     t_min = np.where(np.arange(len(pick)) % 5 == 0, 0.5, 0.0).astype(np.float32)  # some cut by t_min
-
-    @jax.jit
-    def both(tris, o, d, t_min):
-        ray = shear_ray(o, d)
-        t3 = tris.reshape(-1, 3, 3)
-        tri = jnp.concatenate([permute_axes(t3[:, i], ray.kz) for i in range(3)], axis=-1)
-        full = intersect_triangles(tri, ray, t_min, jnp.full(t_min.shape, jnp.inf))
-        return full, hit_distance(tri, ray), barycentrics(tri, ray)
-
     (h, t, b1, b2), dist, (c1, c2) = jax.tree_util.tree_map(
-        np.asarray, both(jnp.asarray(tris[pick]), jnp.asarray(origins), jnp.asarray(dirs), jnp.asarray(t_min))
+        np.asarray, _test_pieces(jnp.asarray(tris[pick]), jnp.asarray(origins), jnp.asarray(dirs), jnp.asarray(t_min))
     )
     assert h.mean() > 0.2, "the pairs should hit often"
     np.testing.assert_array_equal((dist >= t_min) & (dist < np.inf), h, err_msg=name)
     np.testing.assert_array_equal(dist[h], t[h], err_msg=name)
     np.testing.assert_array_equal(c1[h], b1[h], err_msg=name)
     np.testing.assert_array_equal(c2[h], b2[h], err_msg=name)
+
+
+@jax.jit
+def _test_pieces(tris, o, d, t_min):
+    """(intersect_triangles, hit_distance, barycentrics) of ray i against triangle i."""
+    from jaxrt.bvh.triangle import barycentrics, hit_distance, intersect_triangles, permute_axes, shear_ray
+
+    ray = shear_ray(o, d)
+    t3 = tris.reshape(-1, 3, 3)
+    tri = jnp.concatenate([permute_axes(t3[:, i], ray.kz) for i in range(3)], axis=-1)
+    full = intersect_triangles(tri, ray, t_min, jnp.full(t_min.shape, jnp.inf))
+    return full, hit_distance(tri, ray), barycentrics(tri, ray)
 
 
 def test_occlusion_matches_brute_force(case):
