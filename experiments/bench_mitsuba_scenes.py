@@ -57,9 +57,8 @@ OFFSET = {"far-offset": {"ox": 1e4, "oy": 1e4, "oz": 1e4}}
 
 
 def machine() -> str:
-    """The CPU the ratios were measured on: they depend on it.  The same code gave
-    2.98-3.04x on the machine of 2026-12-18 and 5.6x on the next one (AMD EPYC
-    family 25 with AVX-512), where Mitsuba rendered 1.2-1.8x faster and jaxrt did not."""
+    """The CPU the ratios were measured on, in one line: they depend on it (the same
+    code's ratio moved from 3.0x to 5.5x with the machine, experiments/README.md)."""
     info = {}
     try:
         for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():

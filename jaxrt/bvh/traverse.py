@@ -43,11 +43,11 @@ the box visit's next row and entered leaf as two rows of one array), and a slot'
 leaves are two packed leaf words instead of four indices: XLA:CPU emits a kernel per
 output of a fused computation, and a step that runs every test went from 46 kernels
 to 25.  The barycentrics, which only the nearest hit needs, are computed once per
-ray after the walk.  Renders (in-process, alternating, 8 rounds, min / median): envmap-sun 0.94x /
-0.90x, spot-point 1.03x / 0.95x, glass-caustic and mis-plates 0.99-1.02x (their
-rays meet few triangles); answers bit-identical (2026-12-21).  The kernel count
-alone did not decide it: with the triangle rows gathered inside the test's kernel
-the walk had as few kernels and rendered 1.10-1.13x slower.
+ray after the walk.  Renders (in-process, alternating, 8 rounds, min / median):
+envmap-sun 0.94x / 0.90x, spot-point 1.03x / 0.95x, glass-caustic and mis-plates
+0.99-1.02x (their rays meet few triangles); answers bit-identical (2026-12-21).  The
+kernel count alone did not decide it: with the triangle rows gathered inside the
+test's kernel the walk had as few kernels and rendered 1.10-1.13x slower.
 
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.

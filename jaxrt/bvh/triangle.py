@@ -142,8 +142,9 @@ def intersect_triangles(
     and the barycentric weights of v1 and v2 (v0's is ``1 - b1 - b2``).
     """
     u, v, w, big_t = materialize(_edges(tri, ray))
-    t, ok, b1, b2 = _from_edges(u, v, w, big_t, t_min)
-    return ok & (t < t_max), t, b1, b2
+    ok, safe_det = _inside(u, v, w)
+    t = big_t / safe_det
+    return ok & (t >= t_min) & (t < t_max), t, v / safe_det, w / safe_det
 
 
 def hit_distance(tri: jax.Array, ray: ShearedRay) -> jax.Array:
@@ -160,16 +161,16 @@ def hit_distance(tri: jax.Array, ray: ShearedRay) -> jax.Array:
     own, and the edge functions once more in the next.)
     """
     u, v, w, big_t = _edges(tri, ray)
-    inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
-    det = u + v + w
-    return jnp.where(inside & (det != 0), big_t / jnp.where(det == 0, 1.0, det), jnp.inf)
+    ok, safe_det = _inside(u, v, w)
+    return jnp.where(ok, big_t / safe_det, jnp.inf)
 
 
 def barycentrics(tri: jax.Array, ray: ShearedRay) -> tuple[jax.Array, jax.Array]:
     """The weights (b1, b2) of v1 and v2 where each ray meets its triangle's plane,
     as :func:`intersect_triangles` computes them."""
-    _, _, b1, b2 = _from_edges(*_edges(tri, ray), jnp.zeros((), jnp.float32))
-    return b1, b2
+    u, v, w, _ = _edges(tri, ray)
+    _, safe_det = _inside(u, v, w)
+    return v / safe_det, w / safe_det
 
 
 def _edges(tri, ray):
@@ -178,10 +179,9 @@ def _edges(tri, ray):
     )
 
 
-def _from_edges(u, v, w, big_t, t_min):
-    """(t, whether the ray hits at t >= t_min, b1, b2) from the edge functions."""
+def _inside(u, v, w):
+    """(whether the ray passes through the closed triangle, a non-zero det to divide
+    by) from the edge functions."""
     inside = ~(((u < 0) | (v < 0) | (w < 0)) & ((u > 0) | (v > 0) | (w > 0)))
     det = u + v + w
-    safe_det = jnp.where(det == 0, 1.0, det)
-    t = big_t / safe_det
-    return t, inside & (det != 0) & (t >= t_min), v / safe_det, w / safe_det
+    return inside & (det != 0), jnp.where(det == 0, 1.0, det)
