@@ -65,7 +65,14 @@ from jax import lax
 
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
-from jaxrt.bvh.triangle import ShearedRay, barycentrics, hit_distance, intersect_triangles, permuted_triangles, shear_ray
+from jaxrt.bvh.triangle import (
+    ShearedRay,
+    barycentrics,
+    hit_distance,
+    pairwise_hit_distance,
+    permuted_triangles,
+    shear_ray,
+)
 from jaxrt.bvh.analytic import WithAnalytic
 from jaxrt.bvh.disks import disk_query
 from jaxrt.bvh.spheres import sphere_query
@@ -592,30 +599,26 @@ def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
     tb = tri_blocks.shape[1]
     t_max = jnp.where(component_any(directions != 0), t_max, -jnp.inf)
     ray = shear_ray(origins, directions)
-    # Every ray of the block against every triangle of a chunk, (n, tb), by
-    # broadcasting (repeated and tiled copies took a fifth more time: 4.02 against
-    # 3.35 s for 4000 rays and 5856 triangles, compile included).
-    ray_b = ShearedRay(kz=None, origin=ray.origin[:, None], shear=ray.shear[:, None])
     tmin_b, tmax_b = t_min[:, None], t_max[:, None]
 
+    # Each chunk's distances only, every ray against every triangle, (n, tb); the
+    # barycentrics once per ray for the triangle it keeps, as the walk does
+    # (test_bvh checks these pieces against the full test bit for bit).  Half the
+    # time of the full test on every pair (10.3-12.1 s against 5.0-5.6 s for 4000
+    # rays and the 69k-triangle bunny, compile included).
     def body(carry, xs):
-        t, prim, b1, b2 = carry
+        t, prim = carry
         chunk, base = xs
-        hit, th, h1, h2 = intersect_triangles(chunk[None], ray_b, tmin_b, tmax_b)
-        th = jnp.where(hit, th, jnp.inf)
+        th = pairwise_hit_distance(chunk, ray)
+        th = jnp.where((th >= tmin_b) & (th < tmax_b), th, jnp.inf)
         j = jnp.argmin(th, axis=1)  # first index among equal minima
         tj = jnp.take_along_axis(th, j[:, None], axis=1)[:, 0]
-        h1 = jnp.take_along_axis(h1, j[:, None], axis=1)[:, 0]
-        h2 = jnp.take_along_axis(h2, j[:, None], axis=1)[:, 0]
         better = tj < t  # strict: an earlier chunk keeps ties
-        return (
-            jnp.where(better, tj, t),
-            jnp.where(better, base + j.astype(jnp.int32), prim),
-            jnp.where(better, h1, b1),
-            jnp.where(better, h2, b2),
-        ), None
+        return (jnp.where(better, tj, t), jnp.where(better, base + j.astype(jnp.int32), prim)), None
 
-    init = (jnp.full(n, jnp.inf), jnp.full(n, -1, jnp.int32), jnp.zeros(n), jnp.zeros(n))
+    init = (jnp.full(n, jnp.inf), jnp.full(n, -1, jnp.int32))
     bases = jnp.arange(tri_blocks.shape[0], dtype=jnp.int32) * tb
-    (t, prim, b1, b2), _ = lax.scan(body, init, (tri_blocks, bases))
-    return t, prim, b1, b2
+    (t, prim), _ = lax.scan(body, init, (jnp.swapaxes(tri_blocks, 1, 2), bases))
+    b1, b2 = barycentrics(tri_blocks.reshape(-1, 9)[jnp.maximum(prim, 0)], ray)
+    found = prim >= 0
+    return t, prim, jnp.where(found, b1, 0.0), jnp.where(found, b2, 0.0)

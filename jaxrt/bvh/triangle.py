@@ -165,6 +165,18 @@ def hit_distance(tri: jax.Array, ray: ShearedRay) -> jax.Array:
     return jnp.where(ok, big_t / safe_det, jnp.inf)
 
 
+def pairwise_hit_distance(tri_components: jax.Array, ray: ShearedRay) -> jax.Array:
+    """:func:`hit_distance` of every ray against every triangle, (n, m): the same
+    test on the same numbers, with the m triangles given component-major, (9, m)
+    (the transpose of :func:`permuted_triangles` rows), so that each of the nine
+    coordinates is read as one contiguous row (the (m, 9) layout, read with stride
+    9, took twice the time in the brute-force reference)."""
+    coords = [tri_components[c][None, :] for c in range(9)]
+    u, v, w, big_t = edge_functions(coords, [ray.origin[:, c, None] for c in range(3)], [ray.shear[:, c, None] for c in range(3)])
+    ok, safe_det = _inside(u, v, w)
+    return jnp.where(ok, big_t / safe_det, jnp.inf)
+
+
 def barycentrics(tri: jax.Array, ray: ShearedRay) -> tuple[jax.Array, jax.Array]:
     """The weights (b1, b2) of v1 and v2 where each ray meets its triangle's plane,
     as :func:`intersect_triangles` computes them."""
