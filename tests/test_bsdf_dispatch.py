@@ -69,12 +69,17 @@ def small_chunks(monkeypatch):
     monkeypatch.setattr(dispatch, "CHUNK", CHUNK)
 
 
+# Jitted like the code under test (op by op, the sort and the per-kind references
+# compiled a hundred small programs a test).
+_kind_order = jax.jit(dispatch.kind_order, static_argnums=1)
+
+
 def _reference(cs, material, shaded, per_kind):
     """Each kind's result on every lane; each shaded lane takes its kind's, others 0."""
     kind_of = np.asarray(cs.scene.materials.kind)[np.asarray(material)]
     out = None
     for i, kind in enumerate(cs.spec.material_kinds):
-        result = [np.asarray(x) for x in per_kind(kind)]
+        result = [np.asarray(x) for x in jax.jit(per_kind, static_argnums=0)(kind)]
         if out is None:
             out = [np.zeros_like(x) for x in result]
         mine = (kind_of == i) & np.asarray(shaded)
@@ -85,7 +90,7 @@ def _reference(cs, material, shaded, per_kind):
 
 def test_kind_order_groups_lanes_by_kind_stably_with_unshaded_lanes_last(batch):
     cs, material, shaded, *_ = batch
-    order = dispatch.kind_order(cs.scene, cs.spec, material, shaded)
+    order = _kind_order(cs.scene, cs.spec, material, shaded)
     perm, position, kind = (np.asarray(a) for a in (order.perm, order.position, order.kind))
     m = -(-N // CHUNK) * CHUNK
     assert perm.shape == kind.shape == (m,) and position.shape == (N,)
@@ -107,7 +112,7 @@ def test_kind_order_groups_lanes_by_kind_stably_with_unshaded_lanes_last(batch):
 def test_sample_gives_every_lane_its_own_material_s_sample(batch):
     cs, material, shaded, uv, wi, wo, u_lobe, u = batch
     scene, spec = cs.scene, cs.spec
-    order = dispatch.kind_order(scene, spec, material, shaded)
+    order = _kind_order(scene, spec, material, shaded)
     got = jax.jit(lambda: dispatch.sample_bsdf(scene, spec, material, uv, wi, u_lobe, u, order))()
 
     def per_kind(kind):
@@ -133,7 +138,7 @@ def test_one_pass_gives_each_lane_its_own_value_and_sample(batch):
     sample alike, and failed samples and zeros to unshaded lanes."""
     cs, material, shaded, uv, wi, wo, u_lobe, u = batch
     scene, spec = cs.scene, cs.spec
-    order = dispatch.kind_order(scene, spec, material, shaded)
+    order = _kind_order(scene, spec, material, shaded)
     (f, pdf), got = jax.jit(
         lambda: dispatch.eval_and_sample_bsdf(scene, spec, material, uv, wi, wo, u_lobe, u, order)
     )()
@@ -273,7 +278,7 @@ def test_shared_choices_trace_less_and_change_no_value(batch, name):
     assert spec.material_choices == expected
     rng = np.random.default_rng(7)
     material = jnp.asarray(rng.integers(0, scene.materials.kind.shape[0], N), jnp.int32)
-    order = dispatch.kind_order(scene, spec, material, shaded)
+    order = _kind_order(scene, spec, material, shaded)
 
     def sample(spec):
         return jax.jit(lambda: dispatch.sample_bsdf(scene, spec, material, uv, wi, u_lobe, u, order))

@@ -144,10 +144,14 @@ def test_walk_test_pieces_equal_the_full_triangle_test(case):
     # Each ray against the triangle brute force found, or a random one on a miss.
     pick = np.where(prim >= 0, prim, rng.integers(0, len(tris), prim.shape))
     t_min = np.where(np.arange(len(pick)) % 5 == 0, 0.5, 0.0).astype(np.float32)  # some cut by t_min
-    (h, t, b1, b2), dist, (c1, c2) = jax.tree_util.tree_map(
+    (h, t, b1, b2), dist, (c1, c2), (all_pairs, all_pairs_ref) = jax.tree_util.tree_map(
         np.asarray, _test_pieces(jnp.asarray(tris[pick]), jnp.asarray(origins), jnp.asarray(dirs), jnp.asarray(t_min))
     )
     assert h.mean() > 0.2, "the pairs should hit often"
+    # The brute-force reference's every-pair form (component-major triangles) is
+    # hit_distance on every pair.
+    assert np.isfinite(all_pairs_ref).any()
+    np.testing.assert_array_equal(all_pairs, all_pairs_ref, err_msg=name)
     np.testing.assert_array_equal((dist >= t_min) & (dist < np.inf), h, err_msg=name)
     np.testing.assert_array_equal(dist[h], t[h], err_msg=name)
     np.testing.assert_array_equal(c1[h], b1[h], err_msg=name)
@@ -156,14 +160,21 @@ def test_walk_test_pieces_equal_the_full_triangle_test(case):
 
 @jax.jit
 def _test_pieces(tris, o, d, t_min):
-    """(intersect_triangles, hit_distance, barycentrics) of ray i against triangle i."""
-    from jaxrt.bvh.triangle import barycentrics, hit_distance, intersect_triangles, permute_axes, shear_ray
+    """(intersect_triangles, hit_distance, barycentrics) of ray i against triangle i,
+    and pairwise_hit_distance of the first 256 rays against the first 256 triangles
+    with hit_distance broadcast over the same pairs."""
+    from jaxrt.bvh.triangle import (
+        ShearedRay, barycentrics, hit_distance, intersect_triangles, pairwise_hit_distance, permute_axes, shear_ray,
+    )  # fmt: skip
 
     ray = shear_ray(o, d)
     t3 = tris.reshape(-1, 3, 3)
     tri = jnp.concatenate([permute_axes(t3[:, i], ray.kz) for i in range(3)], axis=-1)
     full = intersect_triangles(tri, ray, t_min, jnp.full(t_min.shape, jnp.inf))
-    return full, hit_distance(tri, ray), barycentrics(tri, ray)
+    head = ShearedRay(kz=None, origin=ray.origin[:256], shear=ray.shear[:256])
+    broadcast = ShearedRay(kz=None, origin=head.origin[:, None], shear=head.shear[:, None])
+    pairs = (pairwise_hit_distance(tri[:256].T, head), hit_distance(tri[None, :256], broadcast))
+    return full, hit_distance(tri, ray), barycentrics(tri, ray), pairs
 
 
 def test_occlusion_matches_brute_force(case):

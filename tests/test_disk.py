@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -177,6 +178,19 @@ def _rays_at(m, n, spread=1.3):
     return o, (target - o) * RNG.uniform(0.3, 3.0, (n, 1))
 
 
+@jax.jit
+def _disk_hits_and_surfaces(dsk, center, axes, to_local, o, d):
+    """disk_query (closest and any hit) and disk_surface at the closest hit, for every
+    ray: one program for every trial (op by op, with the surface on the hit rays
+    alone, each trial's shapes compiled anew: 11 s a parameter)."""
+    n = o.shape[0]
+    zero, inf = jnp.zeros(n), jnp.full(n, jnp.inf)
+    t, prim = disk_query(dsk, o, d, zero, inf, False)
+    rep = lambda a: jnp.broadcast_to(jnp.asarray(a, jnp.float32), (n,) + a.shape)  # noqa: E731
+    surface = disk_surface(rep(center), rep(axes), rep(to_local), o, d, jnp.where(jnp.isfinite(t), t, 0.0))
+    return (t, prim), disk_query(dsk, o, d, zero, inf, True), surface
+
+
 @pytest.mark.parametrize("offset", [0.0, 1e4])
 def test_analytic_disk_hits_match_a_float64_reference(offset):
     for trial in range(4):
@@ -186,8 +200,7 @@ def test_analytic_disk_hits_match_a_float64_reference(offset):
         n = 4096
         o, d = _rays_at(m, n)
         o32, d32 = (jnp.asarray(a, jnp.float32) for a in (o, d))
-        t, prim = disk_query(dsk, o32, d32, jnp.zeros(n), jnp.full(n, jnp.inf), False)
-        any_hit = disk_query(dsk, o32, d32, jnp.zeros(n), jnp.full(n, jnp.inf), True)
+        (t, prim), any_hit, (p, ng, uv, p_error) = _disk_hits_and_surfaces(dsk, center, axes, to_local, o32, d32)
         # The reference sees the float32 rays; rays within 1e-4 of the rim may go either way.
         t_ref, x, y, bound = _reference_disk_hits(center, to_local, np.asarray(o32, float), np.asarray(d32, float))
         normal = _mitsuba_normal(m, flip)
@@ -202,19 +215,17 @@ def test_analytic_disk_hits_match_a_float64_reference(offset):
 
         # The surface: on the plane within its error bound, Mitsuba's normal and UVs.
         k = np.flatnonzero(both)
-        rep = lambda a: jnp.broadcast_to(jnp.asarray(a, jnp.float32), (len(k),) + np.shape(a))  # noqa: E731
-        p, ng, uv, p_error = disk_surface(rep(center), rep(axes), rep(to_local), o32[k], d32[k], jnp.asarray(t[k]))
-        p64, err = np.asarray(p, float), np.asarray(p_error, float)
+        p64, err = np.asarray(p, float)[k], np.asarray(p_error, float)[k]
         distance = (p64 - m[:3, 3]) @ normal
         assert np.all(np.abs(distance) <= np.abs(normal) @ err.T), np.max(np.abs(distance))
-        np.testing.assert_allclose(np.asarray(ng), np.broadcast_to(normal, (len(k), 3)), atol=1e-6)
+        np.testing.assert_allclose(np.asarray(ng)[k], np.broadcast_to(normal, (len(k), 3)), atol=1e-6)
         # UVs of the point at the float32 t (the t's own error is checked above, and
         # a grazing ray turns it into a large step along the plane).
         c32, inv32 = (np.asarray(jnp.asarray(a, jnp.float32), float) for a in (center, to_local))
         local = (np.asarray(o32, float)[k] - c32 + t[k, None] * np.asarray(d32, float)[k]) @ inv32.T
         r_ref = np.hypot(local[:, 0], local[:, 1])
         v_ref = np.mod(np.arctan2(local[:, 1], local[:, 0]), 2 * np.pi) / (2 * np.pi)
-        uv = np.asarray(uv)
+        uv = np.asarray(uv)[k]
         np.testing.assert_allclose(uv[:, 0], r_ref, atol=2e-4 if offset else 2e-5)
         seam = np.minimum(np.abs(uv[:, 1] - v_ref), 1 - np.abs(uv[:, 1] - v_ref))
         assert np.all(seam <= np.where(r_ref > 1e-2, 2e-4 if offset else 2e-5, 0.5))

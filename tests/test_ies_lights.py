@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import pathlib
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -53,8 +54,10 @@ def test_profiled_light_on_a_wall_matches_the_profile_sample_by_sample():
     np.testing.assert_allclose(frame @ frame.T, np.eye(3), atol=1e-6)
     pixels = jnp.arange(size * size, dtype=jnp.int32)
     expected = np.zeros((size * size, 3))
+    # Jitted, as inside the render (op by op it compiled a hundred small programs).
+    primary_rays = jax.jit(sample_primary_rays, static_argnums=(1, 2))
     for sample in range(spp):
-        o, d, _ = (np.asarray(a, np.float64) for a in sample_primary_rays(cs.scene.camera, cs.spec.camera, size, base_key(1), sample, pixels))
+        o, d, _ = (np.asarray(a, np.float64) for a in primary_rays(cs.scene.camera, cs.spec.camera, size, base_key(1), sample, pixels))
         p = o - (o[:, 2] / d[:, 2])[:, None] * d
         to_p = p - np.asarray(light["position"])
         dist2 = np.sum(to_p**2, axis=-1)

@@ -320,15 +320,18 @@ def test_no_nans_at_grazing_angles_and_tiny_alpha_for_every_option():
     for module in (rough_conductor, plastic):
         def total(params, wi, wo, module=module):
             s = module.sample(params, wi, u[:, 0], u[:, 1:])
-            return (jnp.sum(module.eval(params, wi, wo)) + jnp.sum(module.pdf(params, wi, wo))
-                    + jnp.sum(s.weight) + jnp.sum(s.wo) + jnp.sum(s.pdf))
+            value = (jnp.sum(module.eval(params, wi, wo)) + jnp.sum(module.pdf(params, wi, wo))
+                     + jnp.sum(s.weight) + jnp.sum(s.wo) + jnp.sum(s.pdf))
+            return value, s
 
-        value, grads = jax.jit(jax.value_and_grad(total, argnums=(0, 1, 2), allow_int=True))(params, wi, wo)
+        # The samples come out of the same program as the gradients (one compile a
+        # module; a second jit of sample alone cost 10 s of the suite a module).
+        (value, s), grads = jax.jit(jax.value_and_grad(total, argnums=(0, 1, 2), has_aux=True, allow_int=True))(
+            params, wi, wo)
         assert np.isfinite(float(value)), module.__name__
         for leaf in jax.tree_util.tree_leaves(grads):
             if jnp.issubdtype(leaf.dtype, jnp.floating):
                 assert np.all(np.isfinite(np.asarray(leaf))), module.__name__
-        s = jax.jit(module.sample)(params, wi, u[:, 0], u[:, 1:])
         assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(s))
         assert np.all(np.asarray(s.pdf) >= 0) and np.all(np.asarray(s.weight) >= 0)
 

@@ -82,8 +82,10 @@ def test_spot_on_a_diffuse_wall_follows_the_inverse_square_law(falloff):
     axis = np.asarray(spot["direction"], float) / np.linalg.norm(spot["direction"])
     law = SMOOTHSTEP if falloff == "smoothstep" else MITSUBA
     expected = np.zeros((size * size, 3))
+    # Jitted, as inside the render (op by op it compiled a hundred small programs).
+    primary_rays = jax.jit(sample_primary_rays, static_argnums=(1, 2))
     for sample in range(spp):
-        o, d, _ = (np.asarray(a, np.float64) for a in sample_primary_rays(cs.scene.camera, cs.spec.camera, size, base_key(1), sample, pixels))
+        o, d, _ = (np.asarray(a, np.float64) for a in primary_rays(cs.scene.camera, cs.spec.camera, size, base_key(1), sample, pixels))
         p = o - (o[:, 2] / d[:, 2])[:, None] * d  # the wall z = 0
         to_p = p - np.asarray(spot["position"])
         dist2 = np.sum(to_p**2, axis=-1)
