@@ -270,11 +270,12 @@ def test_analytic_disk_sampling_is_uniform_by_area():
         local = (p - jnp.asarray(center, jnp.float32)) @ jnp.asarray(to_local, jnp.float32).T
         return local[:, :2]
 
-    result = chi2_test(sample, lambda x: jnp.full(x.shape[0], 1 / math.pi), "disk", sample_count=200_000)
+    # Jitted: op by op, the sampler compiled a hundred small programs.
+    result = chi2_test(jax.jit(sample), lambda x: jnp.full(x.shape[0], 1 / math.pi), "disk", sample_count=200_000)
     assert result.passed(), result
     n = 1000
     rep = lambda a: jnp.broadcast_to(jnp.asarray(a, jnp.float32), (n,) + np.shape(a))  # noqa: E731
-    p, normal, pdf, _ = sample_disk(rep(center), rep(axes), jnp.asarray(RNG.random((n, 2)), jnp.float32))
+    p, normal, pdf, _ = jax.jit(sample_disk)(rep(center), rep(axes), jnp.asarray(RNG.random((n, 2)), jnp.float32))
     np.testing.assert_allclose(np.asarray(pdf), 1 / (math.pi * 0.4 * 1.7), rtol=1e-6)
     off_plane = (np.asarray(p, float) - center) @ axes[2]
     assert np.max(np.abs(off_plane)) < 1e-5
@@ -298,8 +299,8 @@ def test_closest_hit_takes_the_nearest_of_triangles_spheres_and_disks():
     only_tris = closest_hit(triangle_list(tris), jnp.asarray(o), jnp.asarray(d), shard=False)
     from jaxrt.bvh.spheres import sphere_query
 
-    ts, ps = sphere_query(sph, jnp.asarray(o), jnp.asarray(d), zero, inf, False)
-    td, pd = disk_query(dsk, jnp.asarray(o), jnp.asarray(d), zero, inf, False)
+    ts, ps = jax.jit(sphere_query, static_argnums=5)(sph, jnp.asarray(o), jnp.asarray(d), zero, inf, False)
+    td, pd = jax.jit(disk_query, static_argnums=5)(dsk, jnp.asarray(o), jnp.asarray(d), zero, inf, False)
     ts_all = np.stack([np.asarray(only_tris.t), np.asarray(ts), np.asarray(td)])
     prims = np.stack([np.asarray(only_tris.prim), np.asarray(ps), np.asarray(pd)])
     best = np.argmin(ts_all, axis=0)

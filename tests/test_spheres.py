@@ -20,6 +20,10 @@ from jaxrt.integrators.surface import offset_ray_origin, sphere_point_error
 
 RNG = np.random.default_rng(7)
 
+# Jitted as in the traversal (op by op, each call's shapes compiled a program per
+# operation).
+_sphere_query = jax.jit(sphere_query, static_argnums=5)
+
 
 def _reference_hits(center, radius, o, d, t_min, t_max):
     """(n,) nearest t in [t_min, t_max) over all spheres, float64, and its sphere."""
@@ -82,20 +86,20 @@ def test_interval_ends_select_the_near_or_far_root():
     d = jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (4, 1))
     t_min = jnp.array([0.0, 4.5, 6.0, 0.0])
     t_max = jnp.array([jnp.inf, jnp.inf, jnp.inf, 4.0])
-    t, prim = sphere_query(sph, o, d, t_min, t_max, False)
+    t, prim = _sphere_query(sph, o, d, t_min, t_max, False)
     np.testing.assert_allclose(np.asarray(t[:2]), [4.0, 6.0], rtol=1e-6)
     # t_max is open: a hit at exactly t_max does not count; t_min is closed.
     assert np.isinf(float(t[3])) and int(prim[3]) == -1
-    t, _ = sphere_query(sph, o[:1], d[:1], jnp.array([6.0]), jnp.array([jnp.inf]), False)
+    t, _ = _sphere_query(sph, o[:1], d[:1], jnp.array([6.0]), jnp.array([jnp.inf]), False)
     np.testing.assert_allclose(np.asarray(t), [6.0])
-    assert np.isinf(float(sphere_query(sph, o[2:3], d[2:3], jnp.array([6.0001]), jnp.array([jnp.inf]), False)[0][0]))
+    assert np.isinf(float(_sphere_query(sph, o[2:3], d[2:3], jnp.array([6.0001]), jnp.array([jnp.inf]), False)[0][0]))
 
 
 def test_zero_direction_and_tangent_rays():
     sph = spheres([[0.0, 0.0, 5.0]], [1.0], first_prim=0)
     o = jnp.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0001, 0.0, 0.0]])
     d = jnp.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
-    t, prim = sphere_query(sph, o, d, jnp.zeros(3), jnp.full(3, jnp.inf), False)
+    t, prim = _sphere_query(sph, o, d, jnp.zeros(3), jnp.full(3, jnp.inf), False)
     assert int(prim[0]) == -1 and np.isinf(float(t[0]))  # a zero direction hits nothing
     np.testing.assert_allclose(float(t[1]), 5.0, rtol=1e-5)  # the tangent grazes it
     assert int(prim[2]) == -1
@@ -117,7 +121,7 @@ def test_rays_leaving_a_sphere_never_find_the_point_they_left(offset):
     aim = c + r * RNG.uniform(-0.999, 0.999, (n, 3)) / math.sqrt(3)
     d = aim - o
     o32, d32 = jnp.asarray(o, jnp.float32), jnp.asarray(d, jnp.float32)
-    t, prim = sphere_query(sph, o32, d32, jnp.zeros(n), jnp.full(n, jnp.inf), False)
+    t, prim = _sphere_query(sph, o32, d32, jnp.zeros(n), jnp.full(n, jnp.inf), False)
     assert np.all(np.asarray(prim) == 0)
     center = jnp.broadcast_to(sph.center[0], (n, 3))
     radius = jnp.full(n, sph.radius[0])
@@ -131,7 +135,7 @@ def test_rays_leaving_a_sphere_never_find_the_point_they_left(offset):
     new = RNG.normal(size=(n, 3)).astype(np.float32)
     leaving = np.sum(new * np.asarray(normal), axis=1) > 0
     origin = offset_ray_origin(p, p_error, normal, jnp.asarray(new))
-    t2, prim2 = sphere_query(sph, origin, jnp.asarray(new), jnp.zeros(n), jnp.full(n, jnp.inf), False)
+    t2, prim2 = _sphere_query(sph, origin, jnp.asarray(new), jnp.zeros(n), jnp.full(n, jnp.inf), False)
     t2, prim2 = np.asarray(t2), np.asarray(prim2)
     assert np.all(prim2[leaving] == -1), int(np.sum(prim2[leaving] != -1))
     assert np.all(prim2[~leaving] == 0)
@@ -152,7 +156,7 @@ def test_closest_hit_takes_the_nearer_of_triangles_and_spheres():
     hit = closest_hit(structure, o32, d32, shard=False)
     blocked = occluded(structure, o32, d32, shard=False)
     tri = brute_force_closest_hit(jnp.asarray(tris, jnp.float32), o32, d32)
-    ts, ps = sphere_query(structure.spheres, o32, d32, jnp.zeros(len(o)), jnp.full(len(o), jnp.inf), False)
+    ts, ps = _sphere_query(structure.spheres, o32, d32, jnp.zeros(len(o)), jnp.full(len(o), jnp.inf), False)
     sphere_first = np.asarray(ts) < np.asarray(tri.t)
     expected_prim = np.where(sphere_first, np.asarray(ps), np.asarray(tri.prim))
     np.testing.assert_array_equal(np.asarray(hit.prim), expected_prim)
