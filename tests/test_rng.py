@@ -27,11 +27,16 @@ def test_per_lane_streams_equal_the_scalar_draws():
     key = base_key(11)
     streams = Streams.of(key, 6)
     pixels = jnp.arange(257, dtype=jnp.int32) * 13
+    # Jitted (integer hashing: the same bits in any program); op by op, each
+    # combination compiled its own small programs.
+    scalar = jax.jit(uniforms, static_argnums=(3, 5))
+    per_lane = jax.jit(lambda s, sample, bounce, pixels, purpose, dim: s.uniforms(sample, bounce, purpose, pixels, dim),
+                       static_argnums=(4, 5))
     for bounce in (0, 3, 5):
         for purpose in (Purpose.BSDF, Purpose.ROULETTE):
             for dim in (1, 2):
-                a = uniforms(key, 7, bounce, purpose, pixels, dim)
-                b = streams.uniforms(jnp.full(257, 7), jnp.full(257, bounce), purpose, pixels, dim)
+                a = scalar(key, 7, bounce, purpose, pixels, dim)
+                b = per_lane(streams, jnp.full(257, 7), jnp.full(257, bounce), pixels, purpose, dim)
                 np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
