@@ -324,8 +324,8 @@ def test_no_nans_at_grazing_angles_and_tiny_alpha_for_every_option():
                      + jnp.sum(s.weight) + jnp.sum(s.wo) + jnp.sum(s.pdf))
             return value, s
 
-        # The samples come out of the same program as the gradients (one compile a
-        # module; a second jit of sample alone cost 10 s of the suite a module).
+        # The samples come out of the same program as the gradients: one compile a
+        # module instead of a second one for sample alone.
         (value, s), grads = jax.jit(jax.value_and_grad(total, argnums=(0, 1, 2), has_aux=True, allow_int=True))(
             params, wi, wo)
         assert np.isfinite(float(value)), module.__name__

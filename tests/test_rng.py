@@ -30,13 +30,12 @@ def test_per_lane_streams_equal_the_scalar_draws():
     # Jitted (integer hashing: the same bits in any program); op by op, each
     # combination compiled its own small programs.
     scalar = jax.jit(uniforms, static_argnums=(3, 5))
-    per_lane = jax.jit(lambda s, sample, bounce, pixels, purpose, dim: s.uniforms(sample, bounce, purpose, pixels, dim),
-                       static_argnums=(4, 5))
+    per_lane = jax.jit(Streams.uniforms, static_argnums=(3, 5))
     for bounce in (0, 3, 5):
         for purpose in (Purpose.BSDF, Purpose.ROULETTE):
             for dim in (1, 2):
                 a = scalar(key, 7, bounce, purpose, pixels, dim)
-                b = per_lane(streams, jnp.full(257, 7), jnp.full(257, bounce), pixels, purpose, dim)
+                b = per_lane(streams, jnp.full(257, 7), jnp.full(257, bounce), purpose, pixels, dim)
                 np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 

@@ -160,9 +160,7 @@ def hit_distance(tri: jax.Array, ray: ShearedRay) -> jax.Array:
     twice, by the interval test and by the answer, is computed in a kernel of its
     own, and the edge functions once more in the next.)
     """
-    u, v, w, big_t = _edges(tri, ray)
-    ok, safe_det = _inside(u, v, w)
-    return jnp.where(ok, big_t / safe_det, jnp.inf)
+    return _distance(*_edges(tri, ray))
 
 
 def pairwise_hit_distance(tri_components: jax.Array, ray: ShearedRay) -> jax.Array:
@@ -172,9 +170,7 @@ def pairwise_hit_distance(tri_components: jax.Array, ray: ShearedRay) -> jax.Arr
     coordinates is read as one contiguous row (the (m, 9) layout, read with stride
     9, took twice the time in the brute-force reference)."""
     coords = [tri_components[c][None, :] for c in range(9)]
-    u, v, w, big_t = edge_functions(coords, [ray.origin[:, c, None] for c in range(3)], [ray.shear[:, c, None] for c in range(3)])
-    ok, safe_det = _inside(u, v, w)
-    return jnp.where(ok, big_t / safe_det, jnp.inf)
+    return _distance(*edge_functions(coords, [ray.origin[:, c, None] for c in range(3)], [ray.shear[:, c, None] for c in range(3)]))
 
 
 def barycentrics(tri: jax.Array, ray: ShearedRay) -> tuple[jax.Array, jax.Array]:
@@ -189,6 +185,12 @@ def _edges(tri, ray):
     return edge_functions(
         [tri[..., c] for c in range(9)], [ray.origin[..., c] for c in range(3)], [ray.shear[..., c] for c in range(3)]
     )
+
+
+def _distance(u, v, w, big_t):
+    """The hit's t from the edge functions, +inf where the ray passes outside."""
+    ok, safe_det = _inside(u, v, w)
+    return jnp.where(ok, big_t / safe_det, jnp.inf)
 
 
 def _inside(u, v, w):
