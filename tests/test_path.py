@@ -263,11 +263,12 @@ def test_path_loop_tail_phase_changes_no_estimate(monkeypatch):
     """Under a deep depth limit the slot-refill loop ends in a narrower batch: once no
     work is left and the live paths fit PATH_TAIL_SLOTS lanes, they move there.  The
     paths are the same (same rays, vertices and roulette deaths, the same estimate
-    per sample as the full-batch schedule); only fewer lane-slots are spent."""
+    per sample as the loop without the tail, which
+    test_slot_refill_schedule_equals_the_full_batch_schedule holds to the full-batch
+    schedule); only fewer lane-slots are spent."""
     import jax
 
     from jaxrt.integrators import path_refill
-    from jaxrt.progressive import render_image
     from jaxrt.sampling.rng import base_key
 
     scene = _enclosure(0.8, 1.0, "power", "mitsuba", max_depth=40)
@@ -275,8 +276,7 @@ def test_path_loop_tail_phase_changes_no_estimate(monkeypatch):
     cs = jaxrt.load_scene(scene)
     assert cs.spec.max_depth > path_refill.TAIL_MIN_DEPTH
     spp, slots = 3, 16
-    full = np.asarray(jax.jit(render_image, static_argnums=(1, 3))(cs.scene, cs.spec, base_key(5), spp))
-    runs = {}
+    runs, films = {}, {}
     for tail in (0, 4):
         monkeypatch.setattr(path_refill, "PATH_TAIL_SLOTS", tail)
         # A fresh function per setting: jit's trace cache would keep the first one's
@@ -285,7 +285,10 @@ def test_path_loop_tail_phase_changes_no_estimate(monkeypatch):
             cs.scene, base_key(5)
         )
         runs[tail] = {k: int(v) for k, v in counters.items()}
-        np.testing.assert_allclose(np.asarray(film).reshape(full.shape) / spp, full, rtol=1e-5, atol=1e-6)
+        films[tail] = np.asarray(film)
+    assert films[0].max() > 0
+    # The same sums, added in another order (paths end in other iterations).
+    np.testing.assert_allclose(films[4], films[0], rtol=1e-5, atol=1e-6)
     plain, tailed = runs[0], runs[4]
     for k in ("rays", "vertices", "rr_terminated"):
         assert plain[k] == tailed[k], (k, plain, tailed)
@@ -312,15 +315,17 @@ def test_narrowed_keeps_the_live_paths_in_order_and_idles_the_rest():
     assert out.o.shape == (4, 3) and out.sample.shape == (4,)
 
 
-def test_slot_refill_schedule_equals_the_full_batch_schedule():
+def test_slot_refill_schedule_equals_the_full_batch_schedule(monkeypatch):
     """jaxrt.render (path slots refilled as paths end, several samples per call) and
     render_image (every lane runs to the depth limit, differentiable) compute the same
     estimate per sample with the same random numbers: only the order of the film's
-    float32 additions differs (a few ulps).  Tiny slot counts force a refill on
-    almost every iteration, and an uneven spp makes the last call a partial one."""
+    float32 additions differs (a few ulps).  A tiny slot count forces a refill on
+    almost every iteration, and few paths per slot make the render several calls,
+    the later ones starting at a later sample and the last a partial one."""
     import jax
 
-    from jaxrt.integrators.path_refill import path_film
+    from jaxrt.integrators import path_refill
+    from jaxrt.integrators.path_refill import samples_per_call
     from jaxrt.progressive import render_image
     from jaxrt.sampling.rng import base_key
 
@@ -348,14 +353,17 @@ def test_slot_refill_schedule_equals_the_full_batch_schedule():
     spp = 5
     full = np.asarray(jax.jit(render_image, static_argnums=(1, 3))(cs.scene, cs.spec, base_key(3), spp))
     assert full.max() > 0 and np.all(np.isfinite(full))
+    # 4 slots (per device) for 80 pixels x 5 samples, and 32 paths a slot per call:
+    # 4 samples a call on two devices (2 on one), so a later call starts at sample 4
+    # (2 and 4), and the last is a partial one.  (This test also compiled the default
+    # slot count's program, 64 slots a device here, for what the 4-slot one tests
+    # harder.)
+    monkeypatch.setattr(path_refill, "PATH_SLOTS", 4)
+    monkeypatch.setattr(path_refill, "PATHS_PER_SLOT", 32)
+    per_call = samples_per_call(cs.spec, jax.local_device_count())
+    assert 1 < per_call < spp and spp % per_call != 0
     r = jaxrt.render(cs, spp=spp, seed=3, progress=False)
+    assert r.spp == spp
     np.testing.assert_allclose(r.image, full, rtol=1e-5, atol=1e-6)
     n_pix = 80
-    # 4 slots for 80 pixels x 5 samples: a refill on almost every iteration and many
-    # calls' worth of items per slot (a second, larger count compiled a fourth program
-    # for 20 s and tested nothing more; jaxrt.render above runs the default count).
-    slots = 4
-    film, _, counters = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, base_key(3), 0, spp, slots)
-    np.testing.assert_allclose(np.asarray(film).reshape(full.shape) / spp, full, rtol=1e-5, atol=1e-6)
-    assert int(counters["rays"]) == r.rays_traced
-    assert int(counters["rays"]) > spp * n_pix  # bounces and shadow rays were traced
+    assert r.rays_traced > spp * n_pix  # bounces and shadow rays were traced
