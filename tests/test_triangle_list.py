@@ -14,6 +14,7 @@ import pytest
 import jaxrt
 from jaxrt.bvh import triangle_list as tl_module
 from jaxrt.bvh.traverse import BVH, brute_force_closest_hit, bvh_from_triangles, closest_hit, occluded
+from jaxrt.bvh.split import SplitTriangles
 from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
 from jaxrt.testing.rays import box_grid, query_rays
 
@@ -105,7 +106,11 @@ def test_scene_compile_picks_the_structure_by_size():
     assert isinstance(auto.scene.bvh, TriangleList) and auto.scene.bvh.size <= MAX_TRIANGLES
     assert isinstance(jaxrt.load_scene(cornell, width=8, height=8, accel="bvh").scene.bvh, BVH)
     bunny = ROOT / "scenes" / "bunny.yaml"
-    assert isinstance(jaxrt.load_scene(bunny, width=8, height=8).scene.bvh, BVH)
+    # The bunny's BVH, with its floor and light rectangles in a list beside it (jaxrt.bvh.split;
+    # tests/test_split_triangles.py), unless the BVH is asked for.
+    auto = jaxrt.load_scene(bunny, width=8, height=8).scene.bvh
+    assert isinstance(auto, SplitTriangles) and isinstance(auto.mesh, BVH) and auto.simple.size == 4
+    assert isinstance(jaxrt.load_scene(bunny, width=8, height=8, accel="bvh").scene.bvh, BVH)
     with pytest.raises(ValueError, match="accel"):
         jaxrt.load_scene(cornell, width=8, height=8, accel="kd-tree")
 

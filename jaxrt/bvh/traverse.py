@@ -76,6 +76,7 @@ from jaxrt.bvh.triangle import (
 from jaxrt.bvh.analytic import WithAnalytic
 from jaxrt.bvh.disks import disk_query
 from jaxrt.bvh.spheres import sphere_query
+from jaxrt.bvh.split import SplitTriangles
 from jaxrt.bvh.triangle_list import TriangleList, list_query
 from jaxrt.compaction import in_order
 from jaxrt.fusion import materialize
@@ -494,6 +495,22 @@ def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_ref
         if isinstance(b, TriangleList):
             out = list_query(b, o, d, lo, hi, any_hit)
             return out if any_hit else Hit(*out)
+        if isinstance(b, SplitTriangles):
+            # The list first; then the walk, only for rays the list leaves open
+            # (an empty interval keeps a ray out of the walk's slots).
+            if any_hit:
+                blocked = list_query(b.simple, o, d, lo, hi, True)
+                return blocked | run(b.mesh, o, d, lo, jnp.where(blocked, -jnp.inf, hi))
+            near = Hit(*list_query(b.simple, o, d, lo, hi, False))
+            hit = run(b.mesh, o, d, lo, jnp.minimum(hi, near.t))
+            use = hit.prim >= 0
+            listed = jnp.where(near.prim >= 0, b.ids[jnp.maximum(near.prim, 0)], -1)
+            return Hit(
+                t=jnp.where(use, hit.t, near.t),
+                prim=jnp.where(use, hit.prim, listed),
+                b1=jnp.where(use, hit.b1, near.b1),
+                b2=jnp.where(use, hit.b2, near.b2),
+            )
         t, prim, b1, b2, _ = _traverse(
             b, o, d, lo, hi, any_hit=any_hit, slots=slots, steps_per_refill=steps_per_refill
         )

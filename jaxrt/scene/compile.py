@@ -20,6 +20,7 @@ import numpy as np
 
 from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
 from jaxrt.bvh.analytic import WithAnalytic
+from jaxrt.bvh.split import SIMPLE_SHAPE_TRIANGLES, SplitTriangles, split_triangles
 from jaxrt.bvh.disks import disks
 from jaxrt.bvh.spheres import spheres
 from jaxrt.bvh.traverse import BVH, bvh_from_triangles
@@ -153,10 +154,12 @@ class Scene:
     """Everything a render reads, as device arrays.  ``bvh`` is the ray-query
     structure: a :class:`BVH`, or for a scene of at most
     :data:`jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles a :class:`TriangleList`
-    (see :func:`compile_scene`), wrapped with the analytic spheres and disks in a
-    :class:`~jaxrt.bvh.analytic.WithAnalytic` when the scene has any."""
+    (see :func:`compile_scene`), or both, a BVH of the meshes and a list of the
+    few-triangle shapes, in a :class:`~jaxrt.bvh.split.SplitTriangles`; wrapped with
+    the analytic spheres and disks in a :class:`~jaxrt.bvh.analytic.WithAnalytic`
+    when the scene has any."""
 
-    bvh: BVH | TriangleList | WithAnalytic
+    bvh: BVH | TriangleList | SplitTriangles | WithAnalytic
     geometry: Geometry
     materials: MaterialTable
     textures: TextureAtlas | None
@@ -188,8 +191,11 @@ def compile_scene(
     `accel` picks the ray-query structure: ``"bvh"``, ``"list"`` (every ray tested
     against every triangle, :mod:`jaxrt.bvh.triangle_list`), or ``"auto"``: the list
     for scenes of at most :data:`~jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles,
-    where it is faster, else the BVH.  Both give the same hits (ties between two
-    triangles at exactly equal t aside).
+    where it is faster, else the BVH, with the shapes of at most
+    :data:`~jaxrt.bvh.split.SIMPLE_SHAPE_TRIANGLES` triangles (rectangles, cubes) in
+    a list beside it (:mod:`jaxrt.bvh.split`) when there are some and they fit a
+    list.  All give the same hits (ties between two triangles at exactly equal t
+    aside).
     """
     if accel not in ACCELERATORS:
         raise ValueError(f"accel must be one of {ACCELERATORS}, got {accel!r}")
@@ -241,8 +247,12 @@ def compile_scene(
 
     emitters, counts = _pack_emitters(desc, meshes + analytic)
     camera, camera_spec = camera_from_desc(desc.camera, desc.film)
+    # The triangles of few-triangle shapes (a room's floor and walls), for "auto".
+    simple = np.concatenate([np.full(len(m.faces), len(m.faces) <= SIMPLE_SHAPE_TRIANGLES) for m in meshes])
     if accel == "list" or (accel == "auto" and len(tris) <= MAX_TRIANGLES):
         bvh = triangle_list(tris)
+    elif accel == "auto" and 0 < simple.sum() <= MAX_TRIANGLES:
+        bvh = split_triangles(tris, simple, bvh_from_triangles, leaf_size=leaf_size)
     else:
         bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
     sphere_fields = {}
