@@ -21,7 +21,7 @@ import trimesh
 from jaxrt.bvh.build import build_bvh
 from jaxrt.bvh.layout import N_OCTANTS, preorder, threaded_nodes
 from jaxrt.bvh.traverse import brute_force_closest_hit, bvh_from_triangles, closest_hit, occluded
-from jaxrt.testing.rays import box_grid, query_rays
+from jaxrt.testing.rays import box_grid, pairwise_t, query_rays
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "meshes"
 SHARED_BUNNY = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes" / "stanford-bunny.obj"
@@ -110,25 +110,8 @@ def test_ties_are_real_ties(case):
     if differ.size == 0:
         return
     # Each differing ray against only the triangle the BVH chose (ray i, triangle i).
-    own = np.asarray(_pairwise_t(tris[prim[differ]], origins[differ], dirs[differ]))
+    own = np.asarray(pairwise_t(tris[prim[differ]], origins[differ], dirs[differ]))
     np.testing.assert_array_equal(own, np.asarray(ref.t)[differ], err_msg=name)
-
-
-def _pairwise_t(tris, origins, dirs):
-    # Jitted like the traversal, so XLA's float contraction is the same as there.
-    return _pairwise_t_jit(jnp.asarray(tris), jnp.asarray(origins), jnp.asarray(dirs))
-
-
-@jax.jit
-def _pairwise_t_jit(tris, origins, dirs):
-    from jaxrt.bvh.triangle import intersect_triangles, permute_axes, shear_ray
-
-    ray = shear_ray(origins, dirs)
-    t3 = tris.reshape(-1, 3, 3)
-    tri = jnp.concatenate([permute_axes(t3[:, i], ray.kz) for i in range(3)], axis=-1)
-    n = dirs.shape[0]
-    hit, t, _, _ = intersect_triangles(tri, ray, jnp.zeros(n), jnp.full(n, jnp.inf))
-    return jnp.where(hit, t, jnp.inf)
 
 
 def test_walk_test_pieces_equal_the_full_triangle_test(case):

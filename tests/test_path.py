@@ -355,9 +355,9 @@ def test_slot_refill_schedule_equals_the_full_batch_schedule(monkeypatch):
     assert full.max() > 0 and np.all(np.isfinite(full))
     # 4 slots (per device) for 80 pixels x 5 samples, and 32 paths a slot per call:
     # 4 samples a call on two devices (2 on one), so a later call starts at sample 4
-    # (2 and 4), and the last is a partial one.  (This test also compiled the default
-    # slot count's program, 64 slots a device here, for what the 4-slot one tests
-    # harder.)
+    # (2 and 4), and the last is a partial one.  The default slot count (64 a device
+    # here) is not rendered as well: it would compile a third scene program for less
+    # than the 4-slot one tests.
     monkeypatch.setattr(path_refill, "PATH_SLOTS", 4)
     monkeypatch.setattr(path_refill, "PATHS_PER_SLOT", 32)
     per_call = samples_per_call(cs.spec, jax.local_device_count())

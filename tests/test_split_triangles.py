@@ -15,9 +15,9 @@ import trimesh
 
 import jaxrt
 from jaxrt.bvh.split import SplitTriangles, split_triangles
-from jaxrt.bvh.traverse import BVH, brute_force_closest_hit, bvh_from_triangles, closest_hit, occluded
+from jaxrt.bvh.traverse import BVH, brute_force_closest_hit, closest_hit, occluded
 from jaxrt.bvh.triangle_list import TriangleList
-from jaxrt.testing.rays import query_rays
+from jaxrt.testing.rays import pairwise_t, query_rays
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -42,13 +42,12 @@ TRIS, SIMPLE = _room()
 
 @pytest.fixture(scope="module")
 def case():
-    o, d, slices = query_rays(TRIS, 12000, seed=5)
-    split = split_triangles(TRIS, SIMPLE, bvh_from_triangles)
-    return o, d, slices, split, brute_force_closest_hit(TRIS, o, d)
+    o, d, _ = query_rays(TRIS, 12000, seed=5)
+    return o, d, split_triangles(TRIS, SIMPLE), brute_force_closest_hit(TRIS, o, d)
 
 
 def test_closest_hit_is_the_reference_brute_force(case):
-    o, d, slices, split, ref = case
+    o, d, split, ref = case
     hit = closest_hit(split, jnp.asarray(o), jnp.asarray(d))
     t, prim, rprim = np.asarray(hit.t), np.asarray(hit.prim), np.asarray(ref.prim)
     assert (prim >= 0).mean() > 0.25
@@ -62,13 +61,11 @@ def test_closest_hit_is_the_reference_brute_force(case):
     # A different triangle only at a tie: the one reported is hit at the same t.
     differ = np.nonzero(~same)[0]
     assert differ.size < 0.01 * len(prim), differ.size
-    for i in differ:
-        alone = brute_force_closest_hit(TRIS[prim[i]][None], o[i][None], d[i][None])
-        assert float(alone.t[0]) == t[i], (i, float(alone.t[0]), t[i])
+    np.testing.assert_array_equal(np.asarray(pairwise_t(TRIS[prim[differ]], o[differ], d[differ])), t[differ])
 
 
 def test_occlusion_is_the_reference_brute_force_within_each_interval(case):
-    o, d, slices, split, ref = case
+    o, d, split, ref = case
     # Intervals ending before, at and after the nearest hit, and empty ones.
     rng = np.random.default_rng(9)
     t_ref = np.asarray(ref.t)
@@ -82,9 +79,9 @@ def test_occlusion_is_the_reference_brute_force_within_each_interval(case):
 
 def test_split_needs_triangles_on_both_sides():
     with pytest.raises(ValueError, match="both sides"):
-        split_triangles(TRIS, np.zeros(len(TRIS), bool), bvh_from_triangles)
+        split_triangles(TRIS, np.zeros(len(TRIS), bool))
     with pytest.raises(ValueError, match="both sides"):
-        split_triangles(TRIS, np.ones(len(TRIS), bool), bvh_from_triangles)
+        split_triangles(TRIS, np.ones(len(TRIS), bool))
 
 
 def _scene(shapes):

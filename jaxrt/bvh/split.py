@@ -47,14 +47,17 @@ class SplitTriangles:
     ids: jax.Array
 
 
-def split_triangles(triangles: np.ndarray, simple: np.ndarray, bvh_from_triangles, **build) -> SplitTriangles:
+def split_triangles(triangles: np.ndarray, simple: np.ndarray, **build) -> SplitTriangles:
     """`triangles` (N, 3, 3); `simple` (N,) bool, the triangles that go to the list
-    (some, not all).  `bvh_from_triangles` builds the BVH of the rest (passed in:
-    :mod:`jaxrt.bvh.traverse` imports this module)."""
+    (some, not all); `build`: :func:`~jaxrt.bvh.traverse.bvh_from_triangles`'s
+    options for the BVH of the rest."""
+    from jaxrt.bvh.traverse import bvh_from_triangles  # traverse imports this module
+
     simple = np.asarray(simple, bool)
     if simple.all() or not simple.any():
         raise ValueError("a split needs triangles on both sides")
+    triangles = np.asarray(triangles)
     ids = np.arange(len(triangles), dtype=np.int32)
-    mesh = bvh_from_triangles(np.asarray(triangles)[~simple], **build)
+    mesh = bvh_from_triangles(triangles[~simple], **build)
     mesh = dataclasses.replace(mesh, prim_ids=jnp.asarray(ids[~simple])[mesh.prim_ids])
-    return SplitTriangles(mesh=mesh, simple=triangle_list(np.asarray(triangles)[simple]), ids=jnp.asarray(ids[simple]))
+    return SplitTriangles(mesh=mesh, simple=triangle_list(triangles[simple]), ids=jnp.asarray(ids[simple]))

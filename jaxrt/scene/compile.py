@@ -252,7 +252,7 @@ def compile_scene(
     if accel == "list" or (accel == "auto" and len(tris) <= MAX_TRIANGLES):
         bvh = triangle_list(tris)
     elif accel == "auto" and 0 < simple.sum() <= MAX_TRIANGLES:
-        bvh = split_triangles(tris, simple, bvh_from_triangles, leaf_size=leaf_size)
+        bvh = split_triangles(tris, simple, leaf_size=leaf_size)
     else:
         bvh = bvh_from_triangles(tris, leaf_size=leaf_size)
     sphere_fields = {}

@@ -5,9 +5,13 @@ vertices and edges, rays leaving surfaces)."""
 
 from __future__ import annotations
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["box_grid", "query_rays"]
+from jaxrt.bvh.triangle import intersect_triangles, permute_axes, shear_ray
+
+__all__ = ["box_grid", "query_rays", "pairwise_t"]
 
 
 def box_grid(n: int = 8) -> np.ndarray:
@@ -95,3 +99,17 @@ def query_rays(tris: np.ndarray, n: int, seed: int) -> tuple[np.ndarray, np.ndar
         slices[kind] = slice(start, start + m)
         start += m
     return np.concatenate(origins).astype(np.float32), np.concatenate(dirs).astype(np.float32), slices
+
+
+@jax.jit
+def pairwise_t(tris, origins, dirs) -> jax.Array:
+    """(n,) t of ray i against triangle i alone (inf on a miss; `tris` (n, 3, 3)),
+    by the traversal's watertight test, jitted like the traversal so that XLA's
+    float contraction is the same as there: whether a tie is real (two triangles
+    hit at exactly the same t)."""
+    ray = shear_ray(origins, dirs)
+    t3 = jnp.asarray(tris, jnp.float32).reshape(-1, 3, 3)
+    tri = jnp.concatenate([permute_axes(t3[:, i], ray.kz) for i in range(3)], axis=-1)
+    n = dirs.shape[0]
+    hit, t, _, _ = intersect_triangles(tri, ray, jnp.zeros(n), jnp.full(n, jnp.inf))
+    return jnp.where(hit, t, jnp.inf)
