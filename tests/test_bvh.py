@@ -24,7 +24,6 @@ from jaxrt.bvh.traverse import brute_force_closest_hit, bvh_from_triangles, clos
 from jaxrt.testing.rays import box_grid, pairwise_t, query_rays
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "meshes"
-SHARED_BUNNY = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes" / "stanford-bunny.obj"
 N_RAYS = 100_000
 # Brute force over the 69k-triangle bunny is 7e9 ray/triangle tests for 10^5 rays,
 # 160 s of the suite on 2 cores.  The bunny stays (it is the realistic mesh), with
@@ -44,10 +43,8 @@ def _brute_force(tris, origins, dirs, t_min=0.0, t_max=np.inf):
 
 
 def _bunny_path() -> pathlib.Path:
-    # The bunny is bundled with the scenes; fall back to the shared data folder. A
-    # missing file fails the test (no skip).
-    p = DATA / "stanford-bunny.obj"
-    return p if p.exists() else SHARED_BUNNY
+    # Bundled with the scenes (scenes/meshes/LICENSE.md); a missing file fails the test.
+    return DATA / "stanford-bunny.obj"
 
 
 def _meshes() -> dict[str, np.ndarray]:

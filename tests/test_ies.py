@@ -20,7 +20,7 @@ from jaxrt.lights.ies import candela_local, ies_flux, ies_table, normalize_to_fl
 
 DATA = Path(__file__).resolve().parents[1] / "scenes" / "lights" / "ies"
 
-# From ../shared/data/README.md section 1 (the files are copied into scenes/lights/ies): nV, nH, symmetry, version.
+# From the data collection's description of these files (scenes/lights/LICENSE.md gives their origins): nV, nH, symmetry, version.
 EXPECTED = {
     "radiance_examp1_ledalite.ies": (73, 5, "quadrant", "LM-63-1995"),
     "luxcore_ASA_15M_R2.ies": (37, 73, "bilateral", "LM-63-2002"),

@@ -1,4 +1,4 @@
-"""Tests for jaxrt.image_io: EXR / HDR / PNG round trips, the shared data files,
+"""Tests for jaxrt.image_io: EXR / HDR / PNG round trips, the bundled data files,
 transfer curves and the errors raised for bad user files."""
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from PIL import Image
 from jaxrt import image_io
 from jaxrt.errors import JaxrtInputError
 
-# The shared data folder sits beside the repository (here and in CI).
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+# The bundled light data (scenes/lights/LICENSE.md gives each file's origin and licence).
+DATA = Path(__file__).resolve().parents[1] / "scenes" / "lights"
 ENV = DATA / "env"
 REC709_LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
@@ -91,7 +91,7 @@ def test_exr_read_returns_r_g_b_order_for_half_channels_stored_b_g_r(tmp_path):
     np.testing.assert_array_equal(rgb, np.broadcast_to([1.0, 2.0, 3.0], (height, width, 3)))
 
 
-def test_shared_half_bgr_exr_matches_openexr_per_channel_decode():
+def test_bundled_half_bgr_exr_matches_openexr_per_channel_decode():
     path = ENV / "rprsdk_envLightImage.exr"
     rgb, _ = image_io.read_exr(path)
     reference = OpenEXR.File(str(path), separate_channels=True).channels()
@@ -137,7 +137,7 @@ def test_exr_without_rgb_channels_raises_naming_what_was_expected(tmp_path):
     "name, peak_luminance, mean_luminance",
     [("hilly_terrain_01_1k.hdr", 2.2e4, 0.50), ("studio_small_05_1k.hdr", 86.0, 0.42)],
 )
-def test_shared_hdr_files_load_with_documented_stats(name, peak_luminance, mean_luminance):
+def test_bundled_hdr_files_load_with_documented_stats(name, peak_luminance, mean_luminance):
     rgb = image_io.read_hdr(ENV / name)
     luminance = rgb @ REC709_LUMINANCE
 
@@ -322,8 +322,8 @@ def test_png_round_trip_of_ramp_is_within_8bit_quantisation(tmp_path, transfer, 
     assert np.max(np.abs(back - rgb)) > 0  # the bound is not vacuous: 8 bits did quantise
 
 
-def test_read_ldr_decodes_shared_jpeg_to_linear():
-    path = DATA / "cubemap" / "humus_magnum" / "posx.jpg"
+def test_read_ldr_decodes_bundled_jpeg_to_linear():
+    path = DATA / "cubemap" / "posx.jpg"
     linear = image_io.read_ldr(path)
     encoded = image_io.read_ldr(path, transfer="linear")
 
