@@ -40,7 +40,7 @@ def _args():
 ARGS = _args() if __name__ == "__main__" else None
 if ARGS is not None:
     # jaxrt shards ray batches over host devices itself; choose how many before JAX
-    # starts (see jaxrt/host_devices.py).
+    # starts (see jaxrt/xla/host_devices.py).
     os.environ["JAXRT_HOST_DEVICES"] = str(ARGS.devices)
 
 import jax  # noqa: E402
@@ -51,7 +51,8 @@ import trimesh  # noqa: E402
 sys.path.insert(0, str(ROOT))
 from jaxrt.bvh.build import build_bvh, sah_cost  # noqa: E402
 from jaxrt.bvh.layout import threaded_nodes  # noqa: E402
-from jaxrt.bvh.traverse import bvh_from_triangles, closest_hit, occluded  # noqa: E402
+from jaxrt.bvh.query import closest_hit, occluded
+from jaxrt.bvh.traverse import bvh_from_triangles
 from jaxrt.transform import look_at  # noqa: E402
 
 

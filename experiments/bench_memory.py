@@ -31,7 +31,9 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(ROOT / "experiments"))
 sys.argv = sys.argv[:1]
 import bench_bvh as bb  # noqa: E402
-from jaxrt.bvh.traverse import bvh_from_triangles, closest_hit  # noqa: E402
+
+from jaxrt.bvh.query import closest_hit
+from jaxrt.bvh.traverse import bvh_from_triangles
 
 
 def rss_mb() -> float:

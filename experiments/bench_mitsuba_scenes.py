@@ -139,7 +139,7 @@ def main() -> int:
     mi.set_variant("llvm_ad_rgb")
     sys.path.insert(0, str(ROOT))
     import jaxrt
-    from jaxrt.image_io.exr import read_exr, read_exr_channels
+    from jaxrt.image_io.exr import read_exr
 
     index = json.loads((SCENES / "references" / "index.json").read_text())
     names = args.only or sorted(k for k in index if not k.startswith("_"))

@@ -150,7 +150,7 @@ def main():
     j_time, j_rel = min(j_times), float(np.mean(j_err))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     bias = float(np.mean(r.image) / np.mean(ref) - 1)
-    accel = type(cs.scene.bvh).__name__
+    accel = type(cs.scene.accel).__name__
     # Baseline in the same run: the same schedule through a BVH, the structure scenes
     # above jaxrt.bvh.triangle_list.MAX_TRIANGLES get (this 36-triangle box gets the
     # triangle list), best of two.

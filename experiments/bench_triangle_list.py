@@ -50,7 +50,8 @@ def main() -> int:
     import jax.numpy as jnp
 
     import jaxrt
-    from jaxrt.bvh.traverse import bvh_from_triangles, closest_hit, occluded
+    from jaxrt.bvh.query import closest_hit, occluded
+    from jaxrt.bvh.traverse import bvh_from_triangles
     from jaxrt.bvh.triangle_list import triangle_list
     from jaxrt.testing.rays import box_grid
 

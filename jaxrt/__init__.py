@@ -6,9 +6,9 @@
     jaxrt.save_image("cornell.exr", result, scene_file="scenes/cornell-box.yaml")
 """
 
-from jaxrt.host_devices import configure_host_devices
+from jaxrt.xla.host_devices import configure_host_devices
 
-configure_host_devices()  # before JAX starts its CPU backend; see jaxrt/host_devices.py
+configure_host_devices()  # before JAX starts its CPU backend; see jaxrt/xla/host_devices.py
 
 from jaxrt.api import load_scene, save_image  # noqa: E402
 from jaxrt.errors import JaxrtInputError, SceneError  # noqa: E402

@@ -7,8 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
-from jaxrt.scene.compile import CompiledScene, compile_scene
+from jaxrt.image_io import write_image
+from jaxrt.scene.compile import compile_scene
 from jaxrt.scene.load import load_description
+from jaxrt.scene.types import CompiledScene
 
 
 def load_scene(
@@ -49,7 +51,6 @@ def save_image(
     seed, timings and the scene in its header) or PNG, encoded by `transfer`
     (``"srgb"``: the IEC 61966-2-1 piecewise curve; ``"gamma"``: x^(1/`gamma`);
     ``"linear"``: none) after `exposure` in stops."""
-    from jaxrt.image_io import write_image
 
     meta = dict(result.metadata(), scene=str(scene_file))
     write_image(path, result.image, meta, exposure=exposure, transfer=transfer, gamma=gamma)

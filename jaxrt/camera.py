@@ -5,10 +5,10 @@ Camera space (Mitsuba's convention): +z looks forward, +y is up and +x is image
 (0, 0) is the top-left corner of the top-left pixel, x grows to the right and y
 downwards, so a box pixel filter samples ``pixel_index + u``; a Gaussian filter
 samples ``pixel_index + 0.5 + offset`` with the offset drawn from the filter
-(:mod:`jaxrt.film_filter`), so a sample may land in a neighbouring pixel's area but
+(:mod:`jaxrt.film.filters`), so a sample may land in a neighbouring pixel's area but
 still counts in its own pixel.  With ``film.filter_method: splat`` the Gaussian is
 applied as Mitsuba does instead: positions are uniform in the pixel (as for the box)
-and the film splats each sample over its neighbours (:mod:`jaxrt.film_splat`).
+and the film splats each sample over its neighbours (:mod:`jaxrt.film.splat`).
 
 Primary rays cover camera depths (camera-space z) from ``near_clip`` to
 ``far_clip`` (Mitsuba's clip planes): ``t_min = near_clip / d_z`` and
@@ -39,7 +39,9 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.errors import JaxrtInputError
-from jaxrt.film_filter import FILTERS
+from jaxrt.film.filters import FILTERS, filter_table, sample_filter_offset
+from jaxrt.film.splat import splat_reach
+from jaxrt.sampling.rng import Purpose, uniforms
 from jaxrt.sampling.warp import square_to_uniform_disk_concentric, square_to_uniform_ngon
 from jaxrt.scene.description import CameraDesc, FilmDesc
 from jaxrt.vecmath import dot, mat_vec
@@ -65,10 +67,10 @@ class CameraSpec:
       :class:`CameraParams`).
     - `filter_method`: ``"importance"`` (samples drawn from the filter, each in its
       own pixel) or ``"splat"`` (Gaussian only: uniform positions splatted over the
-      filter's footprint, :mod:`jaxrt.film_splat`).  A box filter always has
+      filter's footprint, :mod:`jaxrt.film.splat`).  A box filter always has
       ``"importance"``: both are the same estimator there.
     - `splat_reach`: pixels a splat reaches on each side of its own pixel
-      (:func:`jaxrt.film_splat.splat_reach`); 0 unless splatting.
+      (:func:`jaxrt.film.splat.splat_reach`); 0 unless splatting.
     """
 
     kind: str
@@ -111,7 +113,7 @@ class CameraParams:
     - `near_clip`: () depth (camera z) at which primary rays start.
     - `far_clip`: () depth (camera z) at which primary rays end (inf: never).
     - `filter_pdf`, `filter_cdf`: (TABLE_SEGMENTS + 1,) the tabulated 1-D filter
-      density and CDF (:func:`jaxrt.film_filter.filter_table`), and `filter_radius`
+      density and CDF (:func:`jaxrt.film.filters.filter_table`), and `filter_radius`
       () its radius in pixels; None for the box filter.
     - `filter_stddev`: () the Gaussian's standard deviation in pixels (the splatting
       film's weights); None for the box filter.
@@ -207,13 +209,10 @@ def camera_from_desc(desc: CameraDesc, film: FilmDesc) -> tuple[CameraParams, Ca
         far_clip=f32(desc.far_clip),
     )
     if film.filter == "gaussian":
-        from jaxrt.film_filter import filter_table
-
         pdf, cdf, radius = filter_table(film.filter_stddev)
         params = dataclasses.replace(
             params, filter_pdf=f32(pdf), filter_cdf=f32(cdf), filter_radius=f32(radius), filter_stddev=f32(film.filter_stddev)
         )
-    from jaxrt.film_splat import splat_reach
 
     spec = CameraSpec(
         kind=desc.kind,
@@ -342,12 +341,11 @@ def film_offsets(params: CameraParams, spec: CameraSpec, u_film: Float[ArrayLike
     """(n, 2) film position of camera samples relative to their pixel's top-left
     corner, from uniforms `u_film` in [0, 1)^2: ``u`` for the box filter; for the
     Gaussian ``0.5 + offset`` with each axis's offset drawn independently from the
-    tabulated filter (:func:`jaxrt.film_filter.sample_filter_offset`).  A splatting
+    tabulated filter (:func:`jaxrt.film.filters.sample_filter_offset`).  A splatting
     film takes ``u`` too: its filter is applied when the sample is added."""
     u_film = jnp.asarray(u_film, jnp.float32)
     if spec.filter == "box" or spec.filter_method == "splat":
         return u_film
-    from jaxrt.film_filter import sample_filter_offset
 
     return 0.5 + sample_filter_offset(params.filter_pdf, params.filter_cdf, params.filter_radius, u_film)
 
@@ -358,7 +356,6 @@ def sample_primary_rays(params: CameraParams, spec: CameraSpec, width: int, key,
     aperture, drawn from the render's FILM and LENS streams.  `pixels` (n,) row-major
     indices into a film `width` wide; `sample` a scalar or (n,).  Returns
     :func:`generate_rays`' triple (the far clip is :func:`primary_t_max`)."""
-    from jaxrt.sampling.rng import Purpose, uniforms
 
     film_xy = sample_film_positions(params, spec, width, key, sample, pixels)
     u_lens = uniforms(key, sample, 0, Purpose.LENS, pixels, 2) if spec.kind == "thinlens" else None
@@ -369,7 +366,6 @@ def sample_film_positions(params: CameraParams, spec: CameraSpec, width: int, ke
     """(n, 2) continuous film positions of (pixel, sample) pairs, from the render's
     FILM stream: what :func:`sample_primary_rays` traces, recomputable from the
     indices alone (the splatting film needs it when a path ends)."""
-    from jaxrt.sampling.rng import Purpose, uniforms
 
     u_film = uniforms(key, sample, 0, Purpose.FILM, pixels, 2)
     corner = jnp.stack([(pixels % width).astype(jnp.float32), (pixels // width).astype(jnp.float32)], axis=-1)

@@ -1,6 +1,6 @@
 """Command line: ``jaxrt render SCENE [--spp N] [--seed S] [--out FILE] ...``.
 
-Compiled programs are kept on disk between runs (:mod:`jaxrt.compile_cache`;
+Compiled programs are kept on disk between runs (:mod:`jaxrt.xla.compile_cache`;
 ``JAXRT_CACHE_DIR`` picks the folder, empty turns it off).
 
 Bad input (a malformed scene, a missing mesh, a bad option) prints one line naming
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     from jaxrt.errors import JaxrtInputError
 
     args = _parser().parse_args(argv)
-    from jaxrt.compile_cache import enable_compile_cache
+    from jaxrt.xla.compile_cache import enable_compile_cache
 
     enable_compile_cache()
     try:

@@ -22,8 +22,9 @@ import numpy as np
 
 from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS
 from jaxrt.bsdfs.specular_albedo import mitsuba_plastic_tables
-from jaxrt.scene.description import MATERIAL_KINDS, MaterialDesc, TextureDesc
+from jaxrt.scene.description import MaterialDesc, TextureDesc
 from jaxrt.scene.material_params import DISTRIBUTIONS, PLASTIC_MODELS, SHADOWINGS
+from jaxrt.vocabulary import MATERIAL_KINDS
 
 # Parameters stored as int32 codes (the rest are float32).
 _INT_PARAMS = ("texture", "distribution", "shadowing", "model")

@@ -7,7 +7,7 @@ so memory is independent of spp.  The pass is compiled once per scene structure
 pass keeps the per-pixel sum of squares, so the variance of the estimate is known
 without a second render.  A splatting film (``film.filter_method: splat``) keeps
 weighted sums instead and reports the ratio estimator's variance
-(:mod:`jaxrt.film_splat`).
+(:mod:`jaxrt.film.splat`).
 """
 
 from __future__ import annotations
@@ -21,12 +21,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.camera import sample_film_positions, sample_primary_rays
-from jaxrt.film_splat import accumulate, develop, develop_jax, film_channels
-from jaxrt.integrators import INTEGRATORS
-from jaxrt.integrators import path_refill
+from jaxrt.film.splat import accumulate, develop, develop_jax, film_channels
+from jaxrt.integrators import INTEGRATORS, path_refill
 from jaxrt.integrators.path_refill import path_film, samples_per_call
 from jaxrt.sampling.rng import base_key
-from jaxrt.scene.compile import CompiledScene, Scene, SceneSpec
+from jaxrt.scene.compile import compile_scene
+from jaxrt.scene.load import load_description
+from jaxrt.scene.types import CompiledScene, Scene, SceneSpec
 
 
 @dataclasses.dataclass
@@ -41,7 +42,7 @@ class RenderResult:
       so the moment formula ``(m2 - m1^2) / (spp - 1)`` gives back `variance`.
     - `pixel_variance`: (H, W, 3) the variance of the pixel estimate where the film
       provides it directly (splatting: the ratio estimator's delta-method
-      variance, :func:`jaxrt.film_splat.develop`), else None.
+      variance, :func:`jaxrt.film.splat.develop`), else None.
     - `spp`: samples per pixel actually taken; `seed`.
     - `compile_seconds`: tracing + XLA compilation (0 when cached); `render_seconds`:
       wall time of the sample passes only.
@@ -203,9 +204,7 @@ def render(
     returns what was rendered, with ``interrupted=True``.
     """
     if isinstance(scene, str) or hasattr(scene, "__fspath__"):
-        from jaxrt.api import load_scene
-
-        scene = load_scene(scene)
+        scene = compile_scene(load_description(scene))
     spec = scene.spec
     spp = scene.description.film.spp if spp is None else int(spp)
     if spp < 1:

@@ -34,5 +34,5 @@ if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
         atexit.register(shutil.rmtree, _cache, ignore_errors=True)
     jax.config.update("jax_compilation_cache_dir", _cache)
     # Subprocesses running the jaxrt command line use it too, rather than the
-    # user's ~/.cache/jaxrt/xla (jaxrt/compile_cache.py).
+    # user's ~/.cache/jaxrt/xla (jaxrt/xla/compile_cache.py).
     os.environ.setdefault("JAXRT_CACHE_DIR", _cache)

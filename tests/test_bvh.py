@@ -20,7 +20,9 @@ import trimesh
 
 from jaxrt.bvh.build import build_bvh
 from jaxrt.bvh.layout import N_OCTANTS, preorder, threaded_nodes
-from jaxrt.bvh.traverse import brute_force_closest_hit, bvh_from_triangles, closest_hit, occluded
+from jaxrt.bvh.query import closest_hit, occluded
+from jaxrt.bvh.traverse import bvh_from_triangles
+from jaxrt.testing.brute_force import brute_force_closest_hit
 from jaxrt.testing.rays import box_grid, pairwise_t, query_rays
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "scenes" / "meshes"
@@ -144,7 +146,13 @@ def _test_pieces(tris, o, d, t_min):
     and pairwise_hit_distance of the first 256 rays against the first 256 triangles
     with hit_distance broadcast over the same pairs."""
     from jaxrt.bvh.triangle import (
-        ShearedRay, barycentrics, hit_distance, intersect_triangles, pairwise_hit_distance, permute_axes, shear_ray,
+        ShearedRay,
+        barycentrics,
+        hit_distance,
+        intersect_triangles,
+        pairwise_hit_distance,
+        permute_axes,
+        shear_ray,
     )  # fmt: skip
 
     ray = shear_ray(o, d)
@@ -265,12 +273,12 @@ def test_sharding_over_host_devices_changes_nothing():
 
 
 def test_materialize_survives_xla_and_changes_no_value():
-    """jaxrt.fusion.materialize must reach the compiled program as a
+    """jaxrt.xla.fusion.materialize must reach the compiled program as a
     conditional (else XLA fuses per-ray setup into every per-triangle test: see its
     docstring); an identity cond, or a predicate read from an integer, is folded
     away by XLA.  The values pass through unchanged."""
-    from jaxrt.fusion import materialize
     from jaxrt.bvh.triangle_list import list_query, triangle_list
+    from jaxrt.xla.fusion import materialize
 
     x = jnp.linspace(-1.0, 1.0, 64).reshape(16, 4)
     k = jnp.arange(16, dtype=jnp.int32)

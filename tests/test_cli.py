@@ -167,7 +167,7 @@ def test_set_overrides_a_scene_key(tmp_path, capsys):
 
 def test_console_script_renders_the_cornell_box(tmp_path):
     """The installed entry point, as a user runs it; run again, it loads the render
-    pass from the compilation cache (jaxrt/compile_cache.py) the first run wrote,
+    pass from the compilation cache (jaxrt/xla/compile_cache.py) the first run wrote,
     and writes the same image."""
     script = Path(sys.executable).parent / "jaxrt"
     assert script.is_file(), f"no console script at {script}; is jaxrt installed (pip install -e .)?"

@@ -1,4 +1,4 @@
-"""The command line's persistent compilation cache (jaxrt/compile_cache.py).
+"""The command line's persistent compilation cache (jaxrt/xla/compile_cache.py).
 
 The branches run in-process with JAX's cache setting cleared for the test and put
 back after it (the suite itself runs with a cache of its own, tests/conftest.py);
@@ -10,7 +10,7 @@ from __future__ import annotations
 import jax
 import pytest
 
-from jaxrt.compile_cache import ENV, default_directory, enable_compile_cache
+from jaxrt.xla.compile_cache import ENV, default_directory, enable_compile_cache
 
 
 @pytest.fixture

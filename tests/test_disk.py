@@ -16,14 +16,15 @@ import pytest
 
 import jaxrt
 from jaxrt.bvh.analytic import WithAnalytic
-from jaxrt.bvh.disks import disk_area, disk_frames, disk_query, disk_surface, disks, sample_disk
-from jaxrt.bvh.traverse import closest_hit, occluded
+from jaxrt.bvh.disks import disk_frames, disk_query, disk_surface, disks
+from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.bvh.triangle_list import triangle_list
 from jaxrt.errors import SceneError
-from jaxrt.integrators.surface import offset_ray_origin
-from jaxrt.testing import chi2_test
+from jaxrt.float_error import offset_ray_origin
+from jaxrt.lights.disk import disk_area, sample_disk
 from jaxrt.scene import load_description
 from jaxrt.scene import shapes as sh
+from jaxrt.testing import chi2_test
 
 
 @pytest.mark.parametrize("segments", [8, 256])
@@ -332,7 +333,7 @@ def test_loader_and_importer_make_analytic_disks():
     scene = jaxrt.load_scene(ROOT_SCENES / "glass-caustic.xml")
     # The disk light is analytic, so the scene's 14 triangles (cube, floor) go in the list.
     assert scene.spec.n_disks == 1 and scene.spec.n_triangles == 14
-    assert type(scene.scene.bvh.triangles).__name__ == "TriangleList"
+    assert type(scene.scene.accel.triangles).__name__ == "TriangleList"
 
 
 @pytest.mark.parametrize("flip_tex_coords", [False, True])
@@ -347,7 +348,7 @@ def test_analytic_disk_interaction_point_normal_side_and_polar_uvs(flip_tex_coor
     scene = compile_scene(load_description({"camera": {}, "shapes": [shape]}))
     o = jnp.asarray([[0.3, 0.4, 2.0], [-0.6, 0.0, -1.0], [0.0, -0.5, 1.0]], jnp.float32)
     d = jnp.asarray([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]], jnp.float32)
-    hit = closest_hit(scene.scene.bvh, o, d, shard=False)
+    hit = closest_hit(scene.scene.accel, o, d, shard=False)
     si = interaction(scene.scene, scene.spec, hit, d, o)
     np.testing.assert_allclose(np.asarray(si.p), [[0.3, 0.4, 0.0], [-0.6, 0.0, 0.0], [0.0, -0.5, 0.0]], atol=1e-6)
     np.testing.assert_allclose(np.asarray(si.ng), np.tile([0.0, 0.0, 1.0], (3, 1)), atol=1e-7)

@@ -10,7 +10,7 @@ import pytest
 import jaxrt
 from jaxrt.camera import CameraSpec, film_offsets
 from jaxrt.errors import SceneError
-from jaxrt.film_filter import filter_offset_pdf, filter_table, gaussian_filter, gaussian_filter_cdf
+from jaxrt.film.filters import filter_offset_pdf, filter_table, gaussian_filter, gaussian_filter_cdf
 from jaxrt.scene import load_description
 from jaxrt.testing.chi2 import chi2_test
 

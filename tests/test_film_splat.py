@@ -14,7 +14,7 @@ import pytest
 
 import jaxrt
 from jaxrt.errors import SceneError
-from jaxrt.film_filter import gaussian_filter, gaussian_filter_cdf
+from jaxrt.film.filters import gaussian_filter, gaussian_filter_cdf
 from jaxrt.progressive import render_image
 from jaxrt.sampling.rng import base_key
 from jaxrt.scene import load_description

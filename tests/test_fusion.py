@@ -1,5 +1,5 @@
 """What keeps XLA:CPU's fusion from costing us: reductions over a vector's components
-and atan2 written out (jaxrt.vecmath), and stage results materialised (jaxrt.fusion).
+and atan2 written out (jaxrt.vecmath), and stage results materialised (jaxrt.xla.fusion).
 
 The helpers must compute exactly what the reductions they replace compute, and the
 compiled path vertex must contain none of the library calls they exist to avoid.
@@ -131,7 +131,7 @@ def test_first_minimum_is_argmin_with_its_ties():
 def test_materialize_keeps_a_boolean_only_tree():
     """A shadow ray's answer is all booleans; the predicate is then read from a
     converted leaf, which XLA must not fold either."""
-    from jaxrt.fusion import materialize
+    from jaxrt.xla.fusion import materialize
 
     f = jax.jit(lambda x: materialize(jnp.sqrt(jnp.abs(x)) > 0.5))
     x = jnp.linspace(-1.0, 1.0, 64)

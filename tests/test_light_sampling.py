@@ -23,13 +23,13 @@ from jaxrt.lights import (
     build_light_table,
     light_pmf,
     light_pmf_of_triangle,
-    luminance,
     sample_triangle,
     select_light,
     triangle_area,
     triangle_to_square,
 )
-from jaxrt.scene.compile import Emitters, Geometry
+from jaxrt.color import luminance
+from jaxrt.scene.types import Emitters, Geometry
 from jaxrt.testing import Domain, chi2_test, pdf_integral, sidak_significance
 
 TRIANGLES = {

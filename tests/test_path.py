@@ -19,7 +19,7 @@ import pytest
 
 import jaxrt
 from jaxrt.integrators import strategies
-from jaxrt.integrators.strategies import MIS_MODES, RR_MODES
+from jaxrt.vocabulary import MIS_MODES, RR_MODES
 
 Z = 4.5
 COMBOS = list(itertools.product(MIS_MODES, RR_MODES))

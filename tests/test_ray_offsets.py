@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 import jaxrt
+import jaxrt.integrators.path as path_module
 from jaxrt import progressive
 from jaxrt import transform as tf
-import jaxrt.integrators.path as path_module
-from jaxrt.integrators.surface import offset_ray_origin, point_error
+from jaxrt.float_error import offset_ray_origin, point_error
 
 SIZE = 24
 SPP = 192

@@ -16,8 +16,8 @@ import jaxrt
 from jaxrt.lights import ENVIRONMENT, SPHERE, build_light_table
 from jaxrt.lights.environment import environment_pdf, sample_environment
 from jaxrt.lights.sphere import sample_sphere_cone, sphere_cone_pdf
-from jaxrt.scene.compile import Emitters
-from jaxrt.testing import chi2_test, pdf_integral, sidak_significance
+from jaxrt.scene.types import Emitters
+from jaxrt.testing import chi2_test, pdf_integral
 
 # (point, centre, radius): far and small, near and large, inside (uniform).  The
 # cone's density jumps at its rim, which the histogram's cell integrals (Simpson on

@@ -13,10 +13,11 @@ import pytest
 
 import jaxrt
 from jaxrt.bvh.analytic import WithAnalytic
+from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.bvh.spheres import sphere_hit_point, sphere_query, spheres
-from jaxrt.bvh.traverse import brute_force_closest_hit, closest_hit, occluded
 from jaxrt.bvh.triangle_list import triangle_list
-from jaxrt.integrators.surface import offset_ray_origin, sphere_point_error
+from jaxrt.float_error import offset_ray_origin, sphere_point_error
+from jaxrt.testing.brute_force import brute_force_closest_hit
 
 RNG = np.random.default_rng(7)
 

@@ -14,9 +14,11 @@ import pytest
 import trimesh
 
 import jaxrt
+from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.bvh.split import SplitTriangles, split_triangles
-from jaxrt.bvh.traverse import BVH, brute_force_closest_hit, closest_hit, occluded
+from jaxrt.bvh.traverse import BVH
 from jaxrt.bvh.triangle_list import TriangleList
+from jaxrt.testing.brute_force import brute_force_closest_hit
 from jaxrt.testing.rays import pairwise_t, query_rays
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -100,12 +102,12 @@ FLOOR = {"type": "rectangle", "material": "m", "transform": [{"rotate": {"axis":
 
 
 def test_load_scene_splits_only_a_bvh_scene_with_few_triangle_shapes():
-    split = jaxrt.load_scene(_scene([BUNNY, FLOOR])).scene.bvh
+    split = jaxrt.load_scene(_scene([BUNNY, FLOOR])).scene.accel
     assert isinstance(split, SplitTriangles) and isinstance(split.mesh, BVH) and isinstance(split.simple, TriangleList)
     assert split.simple.size == 2  # the floor
-    assert isinstance(jaxrt.load_scene(_scene([BUNNY, FLOOR]), accel="bvh").scene.bvh, BVH)
-    assert isinstance(jaxrt.load_scene(_scene([BUNNY])).scene.bvh, BVH)  # nothing to split off
-    assert isinstance(jaxrt.load_scene(_scene([FLOOR, {**FLOOR, "transform": []}])).scene.bvh, TriangleList)
+    assert isinstance(jaxrt.load_scene(_scene([BUNNY, FLOOR]), accel="bvh").scene.accel, BVH)
+    assert isinstance(jaxrt.load_scene(_scene([BUNNY])).scene.accel, BVH)  # nothing to split off
+    assert isinstance(jaxrt.load_scene(_scene([FLOOR, {**FLOOR, "transform": []}])).scene.accel, TriangleList)
 
 
 def test_render_through_the_split_is_the_render_through_the_bvh():

@@ -13,7 +13,7 @@ import pytest
 import scipy.stats
 
 import jaxrt
-from jaxrt.lights import SPOT, select_light_at, selection_scale
+from jaxrt.lights import select_light_at, selection_scale
 from jaxrt.lights.spot import MITSUBA, SMOOTHSTEP, spot_falloff
 
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxrt.bvh.traverse import _traverse, brute_force_closest_hit, bvh_from_triangles
+from jaxrt.bvh.traverse import _traverse, bvh_from_triangles
+from jaxrt.testing.brute_force import brute_force_closest_hit
 
 
 @pytest.fixture(scope="module")

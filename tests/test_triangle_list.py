@@ -13,9 +13,11 @@ import pytest
 
 import jaxrt
 from jaxrt.bvh import triangle_list as tl_module
-from jaxrt.bvh.traverse import BVH, brute_force_closest_hit, bvh_from_triangles, closest_hit, occluded
+from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.bvh.split import SplitTriangles
+from jaxrt.bvh.traverse import BVH, bvh_from_triangles
 from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
+from jaxrt.testing.brute_force import brute_force_closest_hit
 from jaxrt.testing.rays import box_grid, query_rays
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -103,14 +105,14 @@ def test_chunked_batches_and_degenerate_rays(monkeypatch):
 def test_scene_compile_picks_the_structure_by_size():
     cornell = ROOT / "scenes" / "cornell-box.yaml"
     auto = jaxrt.load_scene(cornell, width=8, height=8)
-    assert isinstance(auto.scene.bvh, TriangleList) and auto.scene.bvh.size <= MAX_TRIANGLES
-    assert isinstance(jaxrt.load_scene(cornell, width=8, height=8, accel="bvh").scene.bvh, BVH)
+    assert isinstance(auto.scene.accel, TriangleList) and auto.scene.accel.size <= MAX_TRIANGLES
+    assert isinstance(jaxrt.load_scene(cornell, width=8, height=8, accel="bvh").scene.accel, BVH)
     bunny = ROOT / "scenes" / "bunny.yaml"
     # The bunny's BVH, with its floor and light rectangles in a list beside it (jaxrt.bvh.split;
     # tests/test_split_triangles.py), unless the BVH is asked for.
-    auto = jaxrt.load_scene(bunny, width=8, height=8).scene.bvh
+    auto = jaxrt.load_scene(bunny, width=8, height=8).scene.accel
     assert isinstance(auto, SplitTriangles) and isinstance(auto.mesh, BVH) and auto.simple.size == 4
-    assert isinstance(jaxrt.load_scene(bunny, width=8, height=8, accel="bvh").scene.bvh, BVH)
+    assert isinstance(jaxrt.load_scene(bunny, width=8, height=8, accel="bvh").scene.accel, BVH)
     with pytest.raises(ValueError, match="accel"):
         jaxrt.load_scene(cornell, width=8, height=8, accel="kd-tree")
 

@@ -33,9 +33,20 @@ from jaxrt.bsdfs.bsdf_sample import BSDFSample
 
 BY_KIND = {"diffuse": diffuse, "conductor": conductor, "dielectric": dielectric, "plastic": plastic}
 
+
+def check_supported(material_kinds: tuple[str, ...]) -> None:
+    """Raise ``NotImplementedError`` naming the material kinds that have no BSDF module."""
+    missing = [k for k in material_kinds if k not in BY_KIND]
+    if missing:
+        raise NotImplementedError(
+            f"the path integrator has no BSDF for material kind(s) {', '.join(missing)} yet"
+        )
+
+
 __all__ = [
     "BSDFSample",
     "BY_KIND",
+    "check_supported",
     "conductor",
     "dielectric",
     "diffuse",

@@ -38,9 +38,10 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from jaxrt.bvh.analytic import nearest_shape
+from jaxrt.float_error import disk_point_error
 from jaxrt.vecmath import atan2, dot
 
-__all__ = ["Disks", "disks", "disk_frames", "disk_query", "disk_surface", "disk_area", "sample_disk"]
+__all__ = ["Disks", "disks", "disk_frames", "disk_query", "disk_surface"]
 
 
 @jax.tree_util.register_dataclass
@@ -124,17 +125,6 @@ def disk_query(dsk: Disks, origins, directions, t_min, t_max, any_hit: bool):
     return nearest_shape(_distances(dsk, origins, directions, t_min, t_max), dsk.first_prim, any_hit)
 
 
-def _point_error(center, xu, yv, axes):
-    """Per-axis bound (n, 3) on the float32 point ``c + x a_u + y a_v``: the
-    rounding of the sum, ``gamma(3) (|c| + |x a_u| + |y a_v|)``, plus 16 ulps of
-    the disk's extent for the next ray test's own rounding (the triangles'
-    ``_TEST_ERROR`` margin, :mod:`jaxrt.integrators.surface`)."""
-    from jaxrt.integrators.surface import _TEST_ERROR, gamma
-
-    extent = jnp.maximum(jnp.sqrt(dot(axes[:, 0], axes[:, 0])), jnp.sqrt(dot(axes[:, 1], axes[:, 1])))
-    return gamma(3) * (jnp.abs(center) + jnp.abs(xu) + jnp.abs(yv)) + _TEST_ERROR * extent[:, None]
-
-
 def disk_surface(center, axes, to_local, origins, directions, t):
     """Hit points of rays on their disks, per ray (n,): ``(p (n, 3), normal (n, 3),
     uv (n, 2), p_error (n, 3))``.
@@ -160,24 +150,4 @@ def disk_surface(center, axes, to_local, origins, directions, t):
     phi = atan2(ys, xs) / (2 * math.pi)
     r = jnp.where(centre, 0.0, jnp.sqrt(xs * xs + ys * ys))
     uv = jnp.stack([r, jnp.where(phi < 0, phi + 1.0, phi)], axis=-1)
-    return p, axes[:, 2], uv, _point_error(center, xu, yv, axes)
-
-
-def disk_area(axes: Float[Array, "... 3 3"]) -> Float[Array, "..."]:
-    """Area ``pi |a_u x a_v|`` of disks with rows `axes` (an affine map multiplies
-    every area by the same factor, so the unit disk's pi scales by it)."""
-    c = jnp.cross(axes[..., 0, :], axes[..., 1, :])
-    return math.pi * jnp.sqrt(dot(c, c))
-
-
-def sample_disk(center, axes, u):
-    """Points uniform by area on disks: ``(p (n, 3), normal (n, 3), pdf (n,) per
-    unit area, p_error (n, 3))`` for (n, 2) uniforms (the concentric map, as
-    Mitsuba's disk samples its positions), each ray's disk given by `center` (n, 3)
-    and `axes` (n, 3, 3).  Uniform on the unit disk maps to uniform on its affine
-    image, so the density is ``1 / area``."""
-    from jaxrt.sampling.warp import square_to_uniform_disk_concentric
-
-    q = square_to_uniform_disk_concentric(u)
-    xu, yv = q[:, :1] * axes[:, 0], q[:, 1:] * axes[:, 1]
-    return center + xu + yv, axes[:, 2], 1.0 / disk_area(axes), _point_error(center, xu, yv, axes)
+    return p, axes[:, 2], uv, disk_point_error(center, xu, yv, axes)

@@ -17,8 +17,8 @@ the ray's closest approach (Hearn and Baker), which keeps it accurate for rays
 passing far from the centre, and the two roots as ``q / a`` and ``c / q`` without
 cancellation.  A hit point is then projected back onto the sphere, so its error is
 tangential plus the rounding of ``c + r n``.
-:func:`jaxrt.integrators.surface.sphere_point_error` bounds that, beside the
-triangles' bounds, and :func:`jaxrt.integrators.surface.offset_ray_origin` moves a
+:func:`jaxrt.float_error.sphere_point_error` bounds that, beside the
+triangles' bounds, and :func:`jaxrt.float_error.offset_ray_origin` moves a
 new ray's origin past it, so a ray leaving a sphere never finds the point it left
 (tested at the origin and at 1e4).
 """

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrt.bvh.traverse import BVH, bvh_from_triangles
 from jaxrt.bvh.triangle_list import TriangleList, triangle_list
 
 __all__ = ["SIMPLE_SHAPE_TRIANGLES", "SplitTriangles", "split_triangles"]
@@ -42,7 +43,7 @@ class SplitTriangles:
     triangle ids; ``simple``: a :class:`TriangleList`; ``ids`` (M,) int32: the scene
     triangle id of each of the list's triangles."""
 
-    mesh: object
+    mesh: BVH
     simple: TriangleList
     ids: jax.Array
 
@@ -51,8 +52,6 @@ def split_triangles(triangles: np.ndarray, simple: np.ndarray, **build) -> Split
     """`triangles` (N, 3, 3); `simple` (N,) bool, the triangles that go to the list
     (some, not all); `build`: :func:`~jaxrt.bvh.traverse.bvh_from_triangles`'s
     options for the BVH of the rest."""
-    from jaxrt.bvh.traverse import bvh_from_triangles  # traverse imports this module
-
     simple = np.asarray(simple, bool)
     if simple.all() or not simple.any():
         raise ValueError("a split needs triangles on both sides")

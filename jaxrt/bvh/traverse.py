@@ -64,22 +64,15 @@ import numpy as np
 from jax import lax
 
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
-from jaxrt.bvh.layout import LEAF_COUNT_BITS, N_OCTANTS, leaf_triangles, threaded_nodes
+from jaxrt.bvh.layout import LEAF_COUNT_BITS, leaf_triangles, threaded_nodes
 from jaxrt.bvh.triangle import (
     ShearedRay,
     barycentrics,
     hit_distance,
-    pairwise_hit_distance,
     permuted_triangles,
     shear_ray,
 )
-from jaxrt.bvh.analytic import WithAnalytic
-from jaxrt.bvh.disks import disk_query
-from jaxrt.bvh.spheres import sphere_query
-from jaxrt.bvh.split import SplitTriangles
-from jaxrt.bvh.triangle_list import TriangleList, list_query
-from jaxrt.compaction import in_order
-from jaxrt.fusion import materialize
+from jaxrt.xla.compaction import in_order
 from jaxrt.vecmath import component_any, component_max, component_min
 
 DEFAULT_SLOTS = 1024
@@ -117,23 +110,6 @@ class BVH:
     triangles: jax.Array
     prim_ids: jax.Array
     n_nodes: jax.Array
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Hit:
-    """Closest hits of a ray batch, each (n,): ``t`` (inf where nothing is hit),
-    ``prim`` (input triangle index, -1 on a miss), ``b1, b2`` (barycentric weights of
-    the triangle's second and third vertex)."""
-
-    t: jax.Array
-    prim: jax.Array
-    b1: jax.Array
-    b2: jax.Array
-
-    @property
-    def valid(self) -> jax.Array:
-        return self.prim >= 0
 
 
 def bvh_from_triangles(
@@ -186,7 +162,6 @@ def _root_row(direction: jax.Array, n_nodes: jax.Array) -> jax.Array:
 
 # Columns of the packed per-ray row: one gather loads a ray into a slot.
 _O, _INV, _OP, _SHEAR, _TMIN, _TMAX, _ROOT, _KZ = 0, 3, 6, 9, 12, 13, 14, 15
-_RAY_COLUMNS = 16
 _LEAF_COUNT_MASK = (1 << LEAF_COUNT_BITS) - 1
 
 
@@ -428,214 +403,3 @@ def _traverse(
     # `iterations` (loop trips of `steps_per_refill` steps, over all phases) is for
     # benchmarks.
     return t, prim, b1, b2, iterations
-
-
-def _over_devices(fn, bvh, *rays):
-    """Run a traversal with the ray batch split across the local CPU devices.
-
-    XLA's own threads barely use a second core for this loop, so the batch is sharded
-    over host devices (``--xla_force_host_platform_device_count``, which the CLI sets
-    to the core count) with the BVH replicated; we measured 1.3-1.9x on 2 cores.  With
-    one device this is a plain call.  The batch is padded with zero-direction rays,
-    which hit nothing.
-    """
-    devices = [d for d in jax.local_devices() if d.platform == "cpu"]
-    n = rays[0].shape[0]
-    if len(devices) < 2 or n < 1024 * len(devices) or len(devices) != jax.local_device_count():
-        return fn(bvh, *rays)
-    from jax.sharding import Mesh
-    from jax.sharding import PartitionSpec as P
-
-    m = len(devices)
-    pad = (-n) % m
-    rays = tuple(jnp.concatenate([r, jnp.zeros((pad,) + r.shape[1:], r.dtype)]) if pad else r for r in rays)
-    mesh = Mesh(np.array(devices), ("rays",), axis_types=(jax.sharding.AxisType.Auto,))
-    out = jax.shard_map(
-        fn,
-        mesh=mesh,
-        in_specs=(P(),) + (P("rays"),) * len(rays),
-        out_specs=P("rays"),
-        # The traversal's conds mix per-shard and constant values; nothing here
-        # communicates across shards, so the varying-axis check has nothing to add.
-        check_vma=False,
-    )(bvh, *rays)
-    return jax.tree_util.tree_map(lambda x: x[:n], out)
-
-
-@functools.partial(jax.jit, static_argnums=(5, 6, 7, 8))
-def _query(bvh, origins, directions, t_min, t_max, any_hit, slots, steps_per_refill, shard):
-    n = origins.shape[0]
-    t_min = jnp.broadcast_to(jnp.asarray(t_min, jnp.float32), (n,))
-    t_max = jnp.broadcast_to(jnp.asarray(t_max, jnp.float32), (n,))
-    # The rays as buffers: each sphere (and each triangle of a list) reads them, and
-    # XLA would otherwise recompute a shadow ray's offset origin for every one.
-    origins, directions, t_min, t_max = materialize((origins, directions, t_min, t_max))
-
-    def run(b, o, d, lo, hi):
-        if isinstance(b, WithAnalytic):
-            shapes = [(query, x) for query, x in ((sphere_query, b.spheres), (disk_query, b.disks)) if x is not None]
-            if any_hit:
-                out = run(b.triangles, o, d, lo, hi)
-                for query, x in shapes:
-                    out = out | query(x, o, d, lo, hi, True)
-                return out
-            hit = run(b.triangles, o, d, lo, hi)
-            for query, x in shapes:
-                # Only shapes strictly nearer than the hit so far count: ties go to
-                # triangles, then spheres.
-                t, prim = query(x, o, d, lo, jnp.minimum(hi, hit.t), False)
-                use = prim >= 0
-                hit = Hit(
-                    t=jnp.where(use, t, hit.t),
-                    prim=jnp.where(use, prim, hit.prim),
-                    b1=jnp.where(use, 0.0, hit.b1),
-                    b2=jnp.where(use, 0.0, hit.b2),
-                )
-            return hit
-        if isinstance(b, TriangleList):
-            out = list_query(b, o, d, lo, hi, any_hit)
-            return out if any_hit else Hit(*out)
-        if isinstance(b, SplitTriangles):
-            # The list first; then the walk, only for rays the list leaves open
-            # (an empty interval keeps a ray out of the walk's slots).
-            if any_hit:
-                blocked = list_query(b.simple, o, d, lo, hi, True)
-                return blocked | run(b.mesh, o, d, lo, jnp.where(blocked, -jnp.inf, hi))
-            near = Hit(*list_query(b.simple, o, d, lo, hi, False))
-            hit = run(b.mesh, o, d, lo, jnp.minimum(hi, near.t))
-            use = hit.prim >= 0
-            listed = jnp.where(near.prim >= 0, b.ids[jnp.maximum(near.prim, 0)], -1)
-            return Hit(
-                t=jnp.where(use, hit.t, near.t),
-                prim=jnp.where(use, hit.prim, listed),
-                b1=jnp.where(use, hit.b1, near.b1),
-                b2=jnp.where(use, hit.b2, near.b2),
-            )
-        t, prim, b1, b2, _ = _traverse(
-            b, o, d, lo, hi, any_hit=any_hit, slots=slots, steps_per_refill=steps_per_refill
-        )
-        return prim >= 0 if any_hit else Hit(t=t, prim=prim, b1=b1, b2=b2)
-
-    if not shard:
-        out = run(bvh, origins, directions, t_min, t_max)
-        # A hit feeds many gathers (vertices, normals, material, emission) and a
-        # shadow ray's answer several products; without the barrier XLA copies the
-        # analytic shapes' or triangle-list tests (elementwise, so fusible) into each.
-        return materialize(out)
-    return _over_devices(run, bvh, origins, directions, t_min, t_max)
-
-
-def closest_hit(
-    bvh: BVH,
-    origins: jax.Array,
-    directions: jax.Array,
-    t_min: jax.Array | float = 0.0,
-    t_max: jax.Array | float = jnp.inf,
-    *,
-    slots: int = DEFAULT_SLOTS,
-    steps_per_refill: int = DEFAULT_STEPS_PER_REFILL,
-    shard: bool = True,
-) -> Hit:
-    """Nearest intersection of each ray with the BVH's triangles.
-
-    **Arguments:**
-
-    - `origins`, `directions`: (n, 3); directions need not be unit length (`t` is in
-      units of the direction's length); a zero direction hits nothing.
-    - `t_min`, `t_max`: scalars or (n,): hits with ``t_min <= t < t_max`` count.
-    - `slots`: rays in flight; `steps_per_refill`: traversal steps between refills.
-    - `shard`: split the batch over the host devices; False inside code that is
-      already running one copy per device (under ``shard_map``).
-
-    **Returns:** a :class:`Hit`.  Ties at exactly equal t (a ray through a shared
-    edge or vertex) go to whichever triangle the walk meets first.
-    """
-    return _query(bvh, origins, directions, t_min, t_max, False, slots, steps_per_refill, shard)
-
-
-def occluded(
-    bvh: BVH,
-    origins: jax.Array,
-    directions: jax.Array,
-    t_min: jax.Array | float = 0.0,
-    t_max: jax.Array | float = jnp.inf,
-    *,
-    slots: int = DEFAULT_SLOTS,
-    steps_per_refill: int = DEFAULT_STEPS_PER_REFILL,
-    shard: bool = True,
-) -> jax.Array:
-    """Whether anything is hit with ``t_min <= t < t_max``; (n,) bool.  Stops each ray
-    at its first hit, in any order (shadow rays)."""
-    return _query(bvh, origins, directions, t_min, t_max, True, slots, steps_per_refill, shard)
-
-
-def brute_force_closest_hit(
-    triangles, origins, directions, t_min=0.0, t_max=jnp.inf, *, ray_block: int = 2048, tri_block: int = 256
-) -> Hit:
-    """Reference: test every ray against every triangle (for tests; O(n N) work).
-
-    Uses the same watertight test as the traversal, so any disagreement is the BVH's
-    fault.  `triangles` (N, 9) or (N, 3, 3) in input order.  Ties at equal t go to the
-    lowest triangle index.
-    """
-    tris = np.asarray(triangles, np.float32).reshape(-1, 9)
-    n_tri = tris.shape[0]
-    pad = (-n_tri) % tri_block
-    # Padding triangles are degenerate (all vertices equal): det == 0, never hit.
-    tris = np.concatenate([tris, np.zeros((pad, 9), np.float32)])
-    perm = permuted_triangles(tris).reshape(3, -1, tri_block, 9)
-    origins = np.asarray(origins, np.float32)
-    directions = np.asarray(directions, np.float32)
-    n = origins.shape[0]
-    t_min = np.broadcast_to(np.asarray(t_min, np.float32), (n,))
-    t_max = np.broadcast_to(np.asarray(t_max, np.float32), (n,))
-    # Rays grouped by dominant axis all use one permuted copy of the triangles.
-    kz = np.asarray(shear_ray(jnp.asarray(origins), jnp.asarray(directions)).kz)
-    out = [np.full(n, np.inf, np.float32), np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.float32)]
-    for axis in range(3):
-        rows = np.nonzero(kz == axis)[0]
-        blocks = jnp.asarray(perm[axis])
-        for s in range(0, rows.size, ray_block):
-            r = rows[s : s + ray_block]
-            res = _brute_force_block(
-                blocks, *(jnp.asarray(_pad_rows(a[r], ray_block)) for a in (origins, directions, t_min, t_max))
-            )
-            for o, v in zip(out, res):
-                o[r] = np.asarray(v)[: r.size]
-    return Hit(*(jnp.asarray(o) for o in out))
-
-
-def _pad_rows(a: np.ndarray, rows: int) -> np.ndarray:
-    return np.concatenate([a, np.repeat(a[-1:], rows - a.shape[0], axis=0)]) if a.shape[0] < rows else a
-
-
-@jax.jit
-def _brute_force_block(tri_blocks, origins, directions, t_min, t_max):
-    """Rays (n,) sharing one dominant axis against all (already permuted) triangles."""
-    n = origins.shape[0]
-    tb = tri_blocks.shape[1]
-    t_max = jnp.where(component_any(directions != 0), t_max, -jnp.inf)
-    ray = shear_ray(origins, directions)
-    tmin_b, tmax_b = t_min[:, None], t_max[:, None]
-
-    # Each chunk's distances only, every ray against every triangle, (n, tb); the
-    # barycentrics once per ray for the triangle it keeps, as the walk does
-    # (test_bvh checks these pieces against the full test bit for bit).  Half the
-    # time of the full test on every pair (10.3-12.1 s against 5.0-5.6 s for 4000
-    # rays and the 69k-triangle bunny, compile included).
-    def body(carry, xs):
-        t, prim = carry
-        chunk, base = xs
-        th = pairwise_hit_distance(chunk, ray)
-        th = jnp.where((th >= tmin_b) & (th < tmax_b), th, jnp.inf)
-        j = jnp.argmin(th, axis=1)  # first index among equal minima
-        tj = jnp.take_along_axis(th, j[:, None], axis=1)[:, 0]
-        better = tj < t  # strict: an earlier chunk keeps ties
-        return (jnp.where(better, tj, t), jnp.where(better, base + j.astype(jnp.int32), prim)), None
-
-    init = (jnp.full(n, jnp.inf), jnp.full(n, -1, jnp.int32))
-    bases = jnp.arange(tri_blocks.shape[0], dtype=jnp.int32) * tb
-    (t, prim), _ = lax.scan(body, init, (jnp.swapaxes(tri_blocks, 1, 2), bases))
-    b1, b2 = barycentrics(tri_blocks.reshape(-1, 9)[jnp.maximum(prim, 0)], ray)
-    found = prim >= 0
-    return t, prim, jnp.where(found, b1, 0.0), jnp.where(found, b2, 0.0)

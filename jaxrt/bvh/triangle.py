@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxrt.fusion import materialize
+from jaxrt.xla.fusion import materialize
 
 
 @jax.tree_util.register_dataclass

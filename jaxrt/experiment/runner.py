@@ -21,12 +21,11 @@ import subprocess
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 from jaxrt.errors import JaxrtInputError
 from jaxrt.experiment import metrics
-from jaxrt.experiment.config import Budget, ExperimentConfig, Strategy, load_config
+from jaxrt.experiment.config import Budget, ExperimentConfig, load_config
 
 #: Columns of measurements.csv, one row per render.
 MEASUREMENT_FIELDS = (

@@ -12,7 +12,7 @@ code.  Only the kinds the static spec lists are compiled in, each once per stage
 under ``jax.named_scope("material.<kind>")``.
 
 Results come back in the batch's own order, as buffers
-(:func:`jaxrt.fusion.materialize`): a sample's weight, pdf and direction each feed
+(:func:`jaxrt.xla.fusion.materialize`): a sample's weight, pdf and direction each feed
 several later stages, and XLA otherwise copies a kind's whole sampler into each of
 them.  Inside the chunk loop a kind's sample is materialised as well, before it is
 selected and stacked: fused into the loop's output update, plastic's sampler ran
@@ -31,9 +31,9 @@ import jax.numpy as jnp
 from jax import lax
 
 from jaxrt.bsdfs import BY_KIND, BSDFSample
-from jaxrt.fusion import materialize
+from jaxrt.xla.fusion import materialize
 from jaxrt.materials import lookup_texture
-from jaxrt.scene.compile import Scene, SceneSpec
+from jaxrt.scene.types import Scene, SceneSpec
 
 # Lanes per chunk of the kind-ordered batch.  A chunk that straddles a kind boundary
 # runs both kinds, so larger chunks waste up to (kinds - 1) x CHUNK lanes of shading,
@@ -63,14 +63,6 @@ def _params(scene: Scene, kind: str, material: jax.Array, uv: jax.Array) -> dict
         textured = lookup_texture(scene.textures, p["texture"], uv)
         p["reflectance"] = jnp.where((p["texture"] >= 0)[:, None], textured, p["reflectance"])
     return p
-
-
-def check_supported(spec: SceneSpec) -> None:
-    missing = [k for k in spec.material_kinds if k not in BY_KIND]
-    if missing:
-        raise NotImplementedError(
-            f"the path integrator has no BSDF for material kind(s) {', '.join(missing)} yet"
-        )
 
 
 @jax.tree_util.register_dataclass

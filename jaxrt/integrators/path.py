@@ -31,216 +31,34 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxrt.bvh.disks import disk_area, sample_disk
-from jaxrt.bvh.traverse import closest_hit, occluded
+from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max
-from jaxrt.fusion import materialize
+from jaxrt.float_error import offset_ray_origin
 from jaxrt.integrators.bsdf_dispatch import eval_and_sample_bsdf, kind_order, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
-from jaxrt.integrators.surface import background, emitted, interaction, offset_ray_origin, triangle_point_error
+from jaxrt.integrators.surface import background, emitted, interaction
 from jaxrt.lights import (
-    AREA,
-    DIRECTIONAL,
-    ENVIRONMENT,
-    POINT,
-    SPHERE,
-    PROJECTOR,
-    SPOT,
     light_pmf_of_sphere_triangle,
     light_pmf_of_triangle,
-    sample_triangle,
-    select_light_at,
     selection_scale,
 )
-from jaxrt.lights.area import area_to_solid_angle_pdf, triangle_area
-from jaxrt.lights.environment import environment_pdf, sample_environment
-from jaxrt.lights.sphere import sample_sphere_cone, sphere_cone_pdf
-from jaxrt.lights.ies import candela_local
-from jaxrt.lights.projector import projector_intensity
-from jaxrt.lights.spot import spot_falloff
+from jaxrt.lights.area import triangle_area
+from jaxrt.lights.disk import disk_area
+from jaxrt.lights.environment import environment_pdf
+from jaxrt.lights.sample import LightSample, sample_light
+from jaxrt.lights.sphere import sphere_cone_pdf
 from jaxrt.materials import albedo
 from jaxrt.sampling.rng import Purpose, Streams
 from jaxrt.sampling.warp import to_local, to_world
-from jaxrt.scene.compile import Scene, SceneSpec
+from jaxrt.scene.types import Scene, SceneSpec
 from jaxrt.vecmath import component_any, dot
+from jaxrt.xla.fusion import materialize
 
 # Shadow rays stop this fraction short of the light so they do not hit it.  For area
 # lights the end point is also moved off the light by its error bound (as the origin
 # is moved off the shading point), which matters far from the world origin, where a
 # sampled light point can lie millimetres behind its triangle.
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
-
-
-@dataclasses.dataclass(frozen=True)
-class LightSample:
-    """NEE's light sample at each hit point (all (n,) or (n, 3)): the chosen table
-    slot's kind flags and `index`, its selection `pmf`, the `radiance` (area) or
-    intensity / irradiance (delta lights) arriving, the solid-angle `density` (1 for
-    delta lights) and the one its MIS weight uses (`density_mis`), the `distance`
-    and world `direction` towards it, and for area lights `light_end` (point, error
-    bound, normal)."""
-
-    radiance: jax.Array
-    density: jax.Array
-    density_mis: jax.Array
-    distance: jax.Array
-    direction: jax.Array
-    pmf: jax.Array
-    index: jax.Array
-    is_area: jax.Array
-    is_env: jax.Array
-    is_sphere: jax.Array
-    light_end: tuple | None
-
-
-def _sample_light(scene: Scene, spec: SceneSpec, si, streams, sample, bounce, pixels) -> LightSample | None:
-    """NEE's first half: choose a light and a point or direction on it for each hit
-    point (None in a scene without lights).  The BSDF towards it is evaluated with
-    the BSDF sample of the vertex, in one pass over the kinds (:func:`path_vertex`)."""
-    table = scene.lights
-    if table is None or table.size == 0:
-        return None
-    n = si.p.shape[0]
-    u_sel = streams.uniforms(sample, bounce, Purpose.LIGHT_SELECT, pixels, 1)[:, 0]
-    u_pt = streams.uniforms(sample, bounce, Purpose.LIGHT_POINT, pixels, 2)
-    slot, pmf = select_light_at(table, scene.emitters, si.p, u_sel)
-    kind = table.kind[slot]
-    index = table.index[slot]
-    emitters = scene.emitters
-    radiance = jnp.zeros((n, 3))  # radiance (area) or intensity / irradiance (delta lights)
-    density = jnp.ones(n)  # solid-angle density (area) or 1 (delta lights), before selection
-    distance = jnp.full(n, jnp.inf)
-    direction = jnp.zeros((n, 3))
-    is_area = kind == AREA
-    light_end = None  # (point, error bound, normal) of area-light samples
-    if table.n_area:
-        with jax.named_scope("emitter.area"):
-            geo = scene.geometry
-            # Only the samplers the scene's area lights need: triangles, and analytic
-            # disks (the area slots past the triangles and spheres).
-            on_triangles = table.n_area > table.n_area_disks
-            if on_triangles:
-                tri = geo.vertices[jnp.minimum(index, spec.n_triangles - 1)]
-                pa, na, pdf_area = sample_triangle(tri, u_pt)
-                pa_error = triangle_point_error(lax.stop_gradient(tri), pa)
-            if table.n_area_disks:
-                first_disk = spec.n_triangles + spec.n_spheres
-                k = jnp.clip(index - first_disk, 0, spec.n_disks - 1)
-                disk_sample = sample_disk(geo.disk_center[k], geo.disk_axes[k], u_pt)
-                if on_triangles:
-                    on_disk = index >= first_disk
-                    pa, na, pdf_area, pa_error = (
-                        jnp.where(on_disk if a.ndim == 1 else on_disk[:, None], a, b)
-                        for a, b in zip(disk_sample, (pa, na, pdf_area, pa_error))
-                    )
-                else:
-                    pa, na, pdf_area, pa_error = disk_sample
-            pa, pdf_area = lax.stop_gradient(pa), lax.stop_gradient(pdf_area)
-            light_end = (pa, lax.stop_gradient(pa_error), lax.stop_gradient(na))
-            to_light = pa - si.p
-            d2 = dot(to_light, to_light)
-            dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
-            wl = to_light / dist[:, None]
-            # One-sided emitters shine towards their front (the winding's normal).
-            front = dot(na, wl) < 0
-            le = emitters.area_radiance[index]
-            le = jnp.where((front | emitters.area_two_sided[index])[:, None], le, 0.0)
-            pdf_sa = area_to_solid_angle_pdf(pdf_area, si.p, pa, na)
-            radiance = jnp.where(is_area[:, None], le, radiance)
-            density = jnp.where(is_area, pdf_sa, density)
-            distance = jnp.where(is_area, dist, distance)
-            direction = jnp.where(is_area[:, None], wl, direction)
-    def positional(selected, position, intensity_along):
-        """A delta light at `position` (n, 3) for the `selected` lanes: radiance
-        intensity / d^2, the light's distance and the direction towards it;
-        `intensity_along(w)` gives the intensity (n, 3) the light sends along w
-        (from the light towards the shading point)."""
-        nonlocal radiance, distance, direction
-        to_light = position - si.p
-        d2 = dot(to_light, to_light)
-        dist = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0))
-        wl = to_light / dist[:, None]
-        le = intensity_along(-wl) / jnp.where(d2 > 0, d2, 1.0)[:, None]
-        radiance = jnp.where(selected[:, None], le, radiance)
-        distance = jnp.where(selected, dist, distance)
-        direction = jnp.where(selected[:, None], wl, direction)
-
-    if table.n_point:
-        with jax.named_scope("emitter.point"):
-            j = jnp.minimum(index, emitters.point_position.shape[0] - 1)
-
-            def point_intensity(w):
-                intensity = emitters.point_intensity[j]
-                if emitters.point_ies is None:
-                    return intensity
-                with jax.named_scope("emitter.ies"):
-                    # The profile's candela along w, in light space.
-                    local = jnp.einsum("nij,nj->ni", emitters.point_ies_frame[j], w)
-                    profile = jnp.ones(w.shape[0])
-                    for light, table_j in enumerate(emitters.point_ies):
-                        if table_j is not None:
-                            profile = jnp.where(j == light, candela_local(table_j, local), profile)
-                    return intensity * profile[:, None]
-
-            positional(kind == POINT, emitters.point_position[j], point_intensity)
-    if table.n_spot:
-        with jax.named_scope("emitter.spot"):
-            j = jnp.clip(index, 0, emitters.spot_position.shape[0] - 1)
-
-            def spot_intensity(w):
-                falloff = spot_falloff(
-                    dot(w, emitters.spot_direction[j]),
-                    emitters.spot_cos_inner[j],
-                    emitters.spot_cos_outer[j],
-                    emitters.spot_inner[j],
-                    emitters.spot_outer[j],
-                    emitters.spot_falloff[j],
-                )
-                return emitters.spot_intensity[j] * falloff[:, None]
-
-            positional(kind == SPOT, emitters.spot_position[j], spot_intensity)
-    if table.n_projector:
-        with jax.named_scope("emitter.projector"):
-            for j, proj in enumerate(emitters.projectors):
-                positional((kind == PROJECTOR) & (index == j), proj.position, functools.partial(projector_intensity, proj))
-    if table.n_directional:
-        with jax.named_scope("emitter.directional"):
-            is_dir = kind == DIRECTIONAL
-            j = jnp.minimum(index, emitters.directional_direction.shape[0] - 1)
-            radiance = jnp.where(is_dir[:, None], emitters.directional_irradiance[j], radiance)
-            direction = jnp.where(is_dir[:, None], -emitters.directional_direction[j], direction)
-            distance = jnp.where(is_dir, jnp.inf, distance)
-
-    is_sphere = kind == SPHERE
-    if table.n_sphere:
-        with jax.named_scope("emitter.sphere"):
-            j = jnp.clip(index, 0, emitters.sphere_radius.shape[0] - 1)
-            wl, pdf_sa = sample_sphere_cone(si.p, emitters.sphere_center[j], emitters.sphere_radius[j], u_pt)
-            # The radiance is that of the triangle the shadow ray reaches (below).
-            radiance = jnp.where(is_sphere[:, None], 1.0, radiance)
-            density = jnp.where(is_sphere, lax.stop_gradient(pdf_sa), density)
-            distance = jnp.where(is_sphere, jnp.inf, distance)
-            direction = jnp.where(is_sphere[:, None], lax.stop_gradient(wl), direction)
-    is_env = kind == ENVIRONMENT
-    density_mis = None
-    if table.n_environment:
-        with jax.named_scope("emitter.environment"):
-            u_choice = streams.uniforms(sample, bounce, Purpose.LIGHT_COMPONENT, pixels, 1)[:, 0]
-            wl, le, pdf_sa, pdf_mis = sample_environment(emitters, table.environment_strategy, u_pt, u_choice)
-            radiance = jnp.where(is_env[:, None], le, radiance)
-            density_mis = jnp.where(is_env, lax.stop_gradient(pdf_mis), density)
-            density = jnp.where(is_env, pdf_sa, density)
-            distance = jnp.where(is_env, jnp.inf, distance)
-            direction = jnp.where(is_env[:, None], wl, direction)
-
-    # The light sample as buffers: it feeds the BSDF, the MIS weight, the shadow ray
-    # and the contribution, and XLA copies its long elementwise chain into each.
-    radiance, density, distance, direction, density_mis, light_end = materialize(
-        (radiance, density, distance, direction, density_mis, light_end)
-    )
-    return LightSample(
-        radiance, density, density_mis, distance, direction, pmf, index, is_area, is_env, is_sphere, light_end
-    )
 
 
 def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid):
@@ -286,7 +104,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
         # A cone sample's light point is wherever the ray first lands, so shadow rays
         # are closest-hit queries; for other lights any hit before the light blocks.
         with jax.named_scope("emitter.sphere"):
-            hit = trace.closest_hit(scene.bvh, origin, direction, 0.0, t_max)
+            hit = trace.closest_hit(scene.accel, origin, direction, 0.0, t_max)
             # Only the side the light's normals face emits (a triangle's winding, an
             # analytic sphere's orientation).
             at = interaction(scene, spec, hit, direction, origin)
@@ -296,7 +114,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
             radiance = jnp.where(is_sphere[:, None], emitters.area_radiance[prim], radiance)
             blocked = jnp.where(is_sphere, ~reached, hit.valid)
     else:
-        blocked = trace.occluded(scene.bvh, origin, direction, 0.0, t_max)
+        blocked = trace.occluded(scene.accel, origin, direction, 0.0, t_max)
     scale = jnp.where(usable & ~blocked, w / jnp.where(p_nee > 0, p_nee, 1.0), 0.0)
     return materialize((f * radiance * scale[:, None], usable.astype(jnp.int32)))
 
@@ -375,7 +193,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     table = scene.lights
     d, active, throughput, radiance = s.d, s.active, s.throughput, s.radiance
     hit = trace.closest_hit(
-        scene.bvh, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, s.t_max, -jnp.inf)
+        scene.accel, lax.stop_gradient(s.o), lax.stop_gradient(d), s.t_min, jnp.where(active, s.t_max, -jnp.inf)
     )
     rays = jnp.sum(active.astype(jnp.int32))
     # The hit's geometry as buffers, read by every later stage.
@@ -443,7 +261,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     order = kind_order(scene, spec, si.material, go_on)
     # NEE's light sample, then the BSDF towards it and the BSDF's own sample in one
     # pass over the kinds, then NEE's shadow ray.
-    light = _sample_light(scene, spec, si_f, streams, s.sample, vertex, s.pixel)
+    light = sample_light(scene, spec, si_f, streams, s.sample, vertex, s.pixel)
     u_lobe = streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 1)[:, 0]
     u_dir = streams.uniforms(s.sample, vertex, Purpose.BSDF, s.pixel, 2)
     if light is None:

@@ -7,7 +7,7 @@ to the depth limit, so a batch whose mean path is three segments long but whose
 limit is eight does more than twice the shading it needs.  Here ``slots`` lanes each
 hold one path; every iteration extends all of them by one vertex
 (:func:`~jaxrt.integrators.path.path_vertex`), adds the paths that ended to the film
-(:func:`jaxrt.film_splat.accumulate`: the estimate and its square at the path's
+(:func:`jaxrt.film.splat.accumulate`: the estimate and its square at the path's
 pixel), and gives their lanes the next (pixel, sample) pairs of the work list with
 fresh camera rays.  The loop ends when the list is used up and every slot is idle;
 in scenes whose paths can be long (:data:`TAIL_MIN_DEPTH`) the last live paths
@@ -37,15 +37,15 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxrt.bvh.traverse import closest_hit, occluded
+from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
-from jaxrt.compaction import in_order
-from jaxrt.film_splat import accumulate, film_channels, filter_weight
-from jaxrt.fusion import materialize
-from jaxrt.host_devices import host_mesh
+from jaxrt.xla.compaction import in_order
+from jaxrt.film.splat import accumulate, film_channels, filter_weight
+from jaxrt.xla.fusion import materialize
+from jaxrt.xla.host_devices import host_mesh
 from jaxrt.integrators.path import PathState, Tracer, path_vertex
 from jaxrt.sampling.rng import Streams
-from jaxrt.scene.compile import Scene, SceneSpec
+from jaxrt.scene.types import Scene, SceneSpec
 
 # Path slots per device.  Each iteration costs about the same whatever the number of
 # live slots, and the loop's tail (the last paths ending while no work is left) costs
@@ -136,7 +136,7 @@ def _splat_buffer(scene: Scene, spec: SceneSpec, key, sample0, first, count, est
 
 
 def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, estimates):
-    """The splatting film's sums ((W H, 4), (W H, 7), :func:`jaxrt.film_splat.accumulate`)
+    """The splatting film's sums ((W H, 4), (W H, 7), :func:`jaxrt.film.splat.accumulate`)
     of work items ``first .. first + count - 1``, whose estimates are
     ``estimates[: count]`` ((B, 3), B static).
 
@@ -214,7 +214,7 @@ def narrowed(state: PathState, width: int) -> PathState:
 def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots: int, max_count: int):
     """Run work items ``first .. first + count - 1`` (``count <= max_count``, static);
     returns the first- and second-order films ((W H, c) each,
-    :func:`jaxrt.film_splat.film_channels`) and the counters."""
+    :func:`jaxrt.film.splat.film_channels`) and the counters."""
     n_pix = spec.width * spec.height
     streams = Streams.of(key, spec.max_depth + 1)
     lane = jnp.arange(slots, dtype=jnp.int32)
@@ -291,7 +291,7 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
 def path_film(scene: Scene, spec: SceneSpec, key, sample0, n_samples, slots: int | None = None):
     """`n_samples` path-traced samples of every pixel, starting at sample index
     `sample0` (both traced): ``(first, second, counters)``, the films of
-    :func:`jaxrt.film_splat.film_channels` (``(sum (W H, 3), sum of squares (W H,
+    :func:`jaxrt.film.splat.film_channels` (``(sum (W H, 3), sum of squares (W H,
     3))`` unless splatting),
     counters as the integrators report them (``rays``, ``rr_terminated``) plus
     ``vertices`` (path vertices shaded) and ``lane_slots`` (iterations x slots,

@@ -49,10 +49,8 @@ import jax
 import jax.numpy as jnp
 
 from jaxrt.vecmath import component_max, component_sum
+from jaxrt.vocabulary import MIS_MODES, RR_MODES
 
-MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
-RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
-SELECTION_MODES = ("power", "uniform", "uniform_emitter")
 _BSDF, _NEE, _UNIFORM, _BALANCE, _POWER = (MIS_MODES.index(m) for m in ("bsdf", "nee", "uniform", "balance", "power"))
 
 

@@ -38,6 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from jaxrt.image_io.ldr import read_ldr
+
 __all__ = ["FACE_NAMES", "CubeMap", "cube_map", "load_cube_map", "direction_to_face_uv", "cube_radiance"]
 
 FACE_NAMES = ("posx", "negx", "posy", "negy", "posz", "negz")
@@ -83,7 +85,6 @@ def load_cube_map(folder: str | os.PathLike, flip_sides: bool = False, scale: Ar
       stored in the OpenGL orientation already and are never flipped.
     - `scale`: scalar or RGB factor on the radiance.
     """
-    from jaxrt.image_io.ldr import read_ldr
 
     faces = []
     for k, name in enumerate(FACE_NAMES):

@@ -23,18 +23,17 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxrt.lights.cubemap import cube_radiance
+from jaxrt.lights.envmap import env_pdf, env_radiance, sample_env
+from jaxrt.lights.tessellated_sky import sample_tessellated_sky, tessellated_sky_mis_pdf
 from jaxrt.sampling.warp import square_to_uniform_sphere, square_to_uniform_sphere_pdf
 
 
 def environment_radiance(emitters, direction: jax.Array) -> jax.Array:
     """Radiance (n, 3) arriving along `direction` (n, 3, unit) from the environment."""
     if emitters.envmap is not None:
-        from jaxrt.lights.envmap import env_radiance
-
         return env_radiance(emitters.envmap, direction)
     if emitters.skybox is not None:
-        from jaxrt.lights.cubemap import cube_radiance
-
         return cube_radiance(emitters.skybox, direction)
     return jnp.broadcast_to(emitters.constant_radiance, direction.shape)
 
@@ -44,13 +43,9 @@ def sample_environment(emitters, strategy: str, u: jax.Array, u_choice: jax.Arra
     ``(direction (n, 3) unit, radiance (n, 3), density (n,), mis density (n,))``,
     densities per steradian."""
     if strategy == "importance":
-        from jaxrt.lights.envmap import sample_env
-
         direction, radiance, pdf = sample_env(emitters.envmap, u)
         return direction, radiance, pdf, pdf
     if strategy == "tessellated":
-        from jaxrt.lights.tessellated_sky import sample_tessellated_sky, tessellated_sky_mis_pdf
-
         direction, pdf = sample_tessellated_sky(emitters.sky_sampler, u_choice, u)
         return direction, environment_radiance(emitters, direction), pdf, tessellated_sky_mis_pdf(emitters.sky_sampler, direction)
     direction = square_to_uniform_sphere(u)
@@ -62,11 +57,7 @@ def environment_pdf(emitters, strategy: str, direction: jax.Array) -> jax.Array:
     """The density (n,) an MIS weight uses for an escaping ray's `direction` (n, 3)
     (see :func:`sample_environment`)."""
     if strategy == "importance":
-        from jaxrt.lights.envmap import env_pdf
-
         return env_pdf(emitters.envmap, direction)
     if strategy == "tessellated":
-        from jaxrt.lights.tessellated_sky import tessellated_sky_mis_pdf
-
         return tessellated_sky_mis_pdf(emitters.sky_sampler, direction)
     return square_to_uniform_sphere_pdf(direction)

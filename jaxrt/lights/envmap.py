@@ -50,8 +50,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.fusion import materialize
-from jaxrt.lights.selection import REC709_LUMINANCE
+from jaxrt.color import REC709_LUMINANCE
+from jaxrt.xla.fusion import materialize
+from jaxrt.image_io import read_image
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
 from jaxrt.vecmath import atan2, dot, mat_vec, sincos
 
@@ -209,7 +210,6 @@ def environment_map(
 def load_environment_map(path: str | os.PathLike, **kwargs) -> EnvironmentMap:
     """Read an equirectangular .hdr or .exr and build it with :func:`environment_map`
     (keyword arguments are passed on)."""
-    from jaxrt.image_io import read_image
 
     ext = os.path.splitext(os.fspath(path))[1].lower()
     if ext not in (".hdr", ".exr"):

@@ -25,6 +25,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrt.color import luminance
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -92,7 +94,6 @@ def projector_power(proj: Projector) -> float:
     times the intensity's over the frustum's solid angle (host)."""
     tx, ty = (float(x) for x in np.asarray(proj.tan_half))
     solid_angle = 4 * math.asin(tx * ty / math.sqrt((1 + tx * tx) * (1 + ty * ty)))
-    from jaxrt.lights.selection import luminance
 
     mean = float(luminance(np.asarray(proj.image, np.float64)).mean() * luminance(np.asarray(proj.intensity, np.float64)))
     return mean * solid_angle

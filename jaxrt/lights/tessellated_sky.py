@@ -22,6 +22,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrt.color import luminance
+from jaxrt.lights.area import sample_triangle
+from jaxrt.lights.cubemap import CubeMap, cube_radiance
+from jaxrt.lights.envmap import EnvironmentMap, direction_to_uv, env_radiance, uv_to_direction
 from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, sample_discrete
 
 __all__ = ["tessellate_sky", "spherical_triangle_solid_angle", "triangle_strata"]
@@ -59,8 +63,6 @@ _CUBE_RADIANCE = None
 def _radiance_function(env) -> Callable:
     if callable(env):
         return env
-    from jaxrt.lights.cubemap import CubeMap, cube_radiance
-    from jaxrt.lights.envmap import EnvironmentMap, env_radiance
 
     global _ENV_RADIANCE, _CUBE_RADIANCE
     # Jitted once per process (the map is an argument, so new maps of the same
@@ -167,8 +169,6 @@ def tessellated_sky_sampler(env, subdivisions: int = 3) -> TessellatedSky:
     """Build the sampler for an environment (anything :func:`tessellate_sky`
     accepts).  A floor of 1e-3 of the mean triangle power keeps every direction
     reachable (the sky may be brighter there than its average says)."""
-    from jaxrt.lights.envmap import uv_to_direction
-    from jaxrt.lights.selection import luminance
 
     tri, radiance, solid_angle = tessellate_sky(env, subdivisions)
     power = np.maximum(luminance(radiance), 0.0) * solid_angle
@@ -226,7 +226,6 @@ def tessellated_sky_pdf(sky: TessellatedSky, d) -> np.ndarray:
 def sample_tessellated_sky(sky: TessellatedSky, u_triangle, u_point):
     """Directions (n, 3) and their exact density per sr (n,), for uniforms (n,) and
     (n, 2)."""
-    from jaxrt.lights.area import sample_triangle
 
     t, pmf, _ = sample_discrete(sky.dist, u_triangle)
     p, _, _ = sample_triangle(sky.corners[t], u_point)
@@ -238,7 +237,6 @@ def sample_tessellated_sky(sky: TessellatedSky, u_triangle, u_point):
 
 def tessellated_sky_mis_pdf(sky: TessellatedSky, d):
     """The tabulated density (n,) used in MIS weights, by nearest grid cell."""
-    from jaxrt.lights.envmap import direction_to_uv
 
     h, w = sky.mis_pdf.shape
     uv = direction_to_uv(d)

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from jaxrt.fusion import materialize
+from jaxrt.xla.fusion import materialize
 
 
 class Purpose(enum.IntEnum):

@@ -1,184 +1,35 @@
-"""Compile a scene description into a device pytree plus its static structure.
-
-`Scene` holds only arrays (a pytree, passed to jitted stages as an argument, never
-closed over, so XLA does not constant-fold megabytes of geometry into the program).
-`SceneSpec` is frozen and hashable: which material and emitter kinds exist, how many,
-which optional attributes (UVs, shading normals, textures) are present, the camera's
-structure and the integrator.  Jitted stages take the spec as a static argument, so
-the compiled program contains code only for what the scene has; changing any array
-(a light's radiance, a material's colour) reuses the compiled program.
-"""
+"""Compile a scene description into a device pytree plus its static structure
+(:mod:`jaxrt.scene.types` defines both)."""
 
 from __future__ import annotations
 
 import dataclasses
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
+from jaxrt.bsdfs import check_supported
 from jaxrt.bvh.analytic import WithAnalytic
-from jaxrt.bvh.split import SIMPLE_SHAPE_TRIANGLES, SplitTriangles, split_triangles
+from jaxrt.bvh.build import DEFAULT_LEAF_SIZE
 from jaxrt.bvh.disks import disks
 from jaxrt.bvh.spheres import spheres
-from jaxrt.bvh.traverse import BVH, bvh_from_triangles
-from jaxrt.bvh.triangle_list import MAX_TRIANGLES, TriangleList, triangle_list
-from jaxrt.camera import CameraParams, CameraSpec, camera_from_desc
+from jaxrt.bvh.split import SIMPLE_SHAPE_TRIANGLES, split_triangles
+from jaxrt.bvh.traverse import bvh_from_triangles
+from jaxrt.bvh.triangle_list import MAX_TRIANGLES, triangle_list
+from jaxrt.camera import camera_from_desc
 from jaxrt.errors import SceneError
-from jaxrt.materials import MaterialTable, TextureAtlas, pack_materials, shared_choices
-from jaxrt.scene.description import EMITTER_KINDS, SceneDescription
-
-
-@dataclasses.dataclass(frozen=True)
-class SceneSpec:
-    """Static structure of a scene (hashable; jit specialises on it)."""
-
-    material_kinds: tuple[str, ...]
-    emitter_kinds: tuple[str, ...]
-    emitter_counts: tuple[tuple[str, int], ...]
-    n_triangles: int
-    n_materials: int
-    has_textures: bool
-    has_shading_normals: bool
-    has_uvs: bool
-    camera: CameraSpec
-    integrator: str
-    max_depth: int = 0  # path segments (path integrator; a static loop bound)
-    n_spheres: int = 0  # analytic spheres, primitives n_triangles .. n_triangles + n_spheres - 1
-    n_disks: int = 0  # analytic disks, the primitives after the spheres
-    # (kind, key, value): BSDF choices every row of a kind shares, traced as constants
-    # (jaxrt.materials.shared_choices).
-    material_choices: tuple[tuple[str, str, bool | int], ...] = ()
-
-    @property
-    def width(self) -> int:
-        return self.camera.width
-
-    @property
-    def height(self) -> int:
-        return self.camera.height
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Geometry:
-    """Per-primitive attributes.  Primitives are the N triangles, in input order,
-    then the S analytic spheres (primitive ``N + s``), then the K analytic disks
-    (primitive ``N + S + k``).
-
-    - ``vertices`` (N, 3, 3), ``normals`` (N, 3, 3) unit shading normals per vertex
-      (None without any), ``uvs`` (N, 3, 2) (None without any): triangles only.
-    - ``material`` (N + S,) int32.
-    - ``sphere_center`` (S, 3), ``sphere_radius`` (S,), ``sphere_inward`` (S,) bool
-      (normals point into the sphere): None without analytic spheres.
-    - ``disk_center`` (K, 3), ``disk_axes`` (K, 3, 3) (rows: the images of object
-      x and y, and the unit normal), ``disk_to_local`` (K, 3, 3), ``disk_flip_v``
-      (K,) bool (see :mod:`jaxrt.bvh.disks`): None without analytic disks.
-    """
-
-    vertices: jax.Array
-    normals: jax.Array | None
-    uvs: jax.Array | None
-    material: jax.Array
-    sphere_center: jax.Array | None = None
-    sphere_radius: jax.Array | None = None
-    sphere_inward: jax.Array | None = None
-    disk_center: jax.Array | None = None
-    disk_axes: jax.Array | None = None
-    disk_to_local: jax.Array | None = None
-    disk_flip_v: jax.Array | None = None
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Emitters:
-    """Emitter parameters by kind; a field is None when the scene has no such kind.
-
-    - ``area_radiance`` (N + S + K, 3): per-primitive (triangle, analytic sphere, disk)
-      emitted radiance (0 for non-emitters), ``area_two_sided`` (N + S + K,) bool,
-      ``area_emitter`` (N + S + K,) int32: the emissive shape a primitive belongs to
-      (an index among the scene's emissive shapes), -1 for non-emitters.
-    - ``point_position``, ``point_intensity`` (P, 3); with IES profiles,
-      ``point_ies`` (a profile table or None per light), ``point_ies_frame``
-      (P, 3, 3) rows x, y, z of each light's space, and ``point_flux_factor`` (P,)
-      (profile flux / 4 pi, for light selection).
-    - ``spot_position``, ``spot_direction`` (unit axis), ``spot_intensity`` (S, 3);
-      ``spot_cos_inner``, ``spot_cos_outer``, ``spot_inner``, ``spot_outer`` (S,)
-      (half-angles in radians); ``spot_falloff`` (S,) int32 law code
-      (:mod:`jaxrt.lights.spot`).
-    - ``directional_direction`` (D, 3) unit, the way light travels;
-      ``directional_irradiance`` (D, 3).
-    - ``constant_radiance`` (3,): the constant environment.
-    - ``envmap`` (an equirectangular map), ``skybox`` (a cube map), and
-      ``sky_sampler`` (the tessellated-sky NEE sampler, when ``env_sampling`` is
-      ``tessellated``); at most one environment emitter per scene.
-    - ``sphere_center`` (L, 3), ``sphere_radius`` (L,): emissive sphere shapes
-      (analytic, or tessellated with every vertex on that sphere), sampled for NEE by
-      the cone of directions they subtend; ``sphere_of_triangle`` (N + S + K,) int32: the
-      sphere light a primitive (triangle, analytic sphere or disk) belongs to, -1 for none.
-    """
-
-    area_radiance: jax.Array | None = None
-    area_two_sided: jax.Array | None = None
-    area_emitter: jax.Array | None = None
-    point_position: jax.Array | None = None
-    point_intensity: jax.Array | None = None
-    point_ies: tuple | None = None  # per point light: a jaxrt.lights.ies.IESTable or None
-    point_ies_frame: jax.Array | None = None
-    point_flux_factor: jax.Array | None = None
-    projectors: tuple | None = None  # jaxrt.lights.projector.Projector per projector
-    spot_position: jax.Array | None = None
-    spot_direction: jax.Array | None = None
-    spot_intensity: jax.Array | None = None
-    spot_cos_inner: jax.Array | None = None
-    spot_cos_outer: jax.Array | None = None
-    spot_inner: jax.Array | None = None
-    spot_outer: jax.Array | None = None
-    spot_falloff: jax.Array | None = None
-    directional_direction: jax.Array | None = None
-    directional_irradiance: jax.Array | None = None
-    constant_radiance: jax.Array | None = None
-    envmap: object = None  # jaxrt.lights.envmap.EnvironmentMap
-    skybox: object = None  # jaxrt.lights.cubemap.CubeMap
-    sky_sampler: object = None  # jaxrt.lights.tessellated_sky.TessellatedSky (env_sampling: tessellated)
-    sphere_center: jax.Array | None = None
-    sphere_radius: jax.Array | None = None
-    sphere_of_triangle: jax.Array | None = None
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Scene:
-    """Everything a render reads, as device arrays.  ``bvh`` is the ray-query
-    structure: a :class:`BVH`, or for a scene of at most
-    :data:`jaxrt.bvh.triangle_list.MAX_TRIANGLES` triangles a :class:`TriangleList`
-    (see :func:`compile_scene`), or both, a BVH of the meshes and a list of the
-    few-triangle shapes, in a :class:`~jaxrt.bvh.split.SplitTriangles`; wrapped with
-    the analytic spheres and disks in a :class:`~jaxrt.bvh.analytic.WithAnalytic`
-    when the scene has any."""
-
-    bvh: BVH | TriangleList | SplitTriangles | WithAnalytic
-    geometry: Geometry
-    materials: MaterialTable
-    textures: TextureAtlas | None
-    emitters: Emitters
-    camera: CameraParams
-    integrator: dict
-    lights: object = None  # jaxrt.lights.LightTable for the path integrator, else None
-
-
-@dataclasses.dataclass(frozen=True)
-class CompiledScene:
-    """A loaded scene: device arrays, static spec, the description it came from, and
-    how long building took (seconds)."""
-
-    scene: Scene
-    spec: SceneSpec
-    description: SceneDescription
-    build_seconds: float
-
+from jaxrt.lights import build_light_table
+from jaxrt.lights.cubemap import cube_map
+from jaxrt.lights.envmap import environment_map
+from jaxrt.lights.ies import ies_table
+from jaxrt.lights.projector import projector
+from jaxrt.lights.spot import FALLOFF_CODES
+from jaxrt.lights.tessellated_sky import tessellated_sky_sampler
+from jaxrt.materials import pack_materials, shared_choices
+from jaxrt.scene.description import SceneDescription
+from jaxrt.scene.types import CompiledScene, Emitters, Geometry, Scene, SceneSpec
+from jaxrt.vocabulary import EMITTER_KINDS, ENVIRONMENT_KINDS, MIS_MODES, RR_MODES
 
 ACCELERATORS = ("auto", "bvh", "list")
 
@@ -280,7 +131,7 @@ def compile_scene(
         )
     integrator, max_depth = _integrator_arrays(desc)
     scene = Scene(
-        bvh=bvh,
+        accel=bvh,
         geometry=Geometry(
             vertices=jnp.asarray(tris),
             normals=None if normals is None else jnp.asarray(normals, jnp.float32),
@@ -295,9 +146,6 @@ def compile_scene(
         integrator=integrator,
     )
     if desc.integrator.kind == "path":
-        from jaxrt.integrators.bsdf_dispatch import check_supported
-        from jaxrt.lights import build_light_table
-
         lights = build_light_table(
             scene.emitters,
             scene.geometry,
@@ -322,7 +170,7 @@ def compile_scene(
         material_choices=choices,
     )
     if desc.integrator.kind == "path":
-        check_supported(spec)
+        check_supported(spec.material_kinds)
     return CompiledScene(scene=scene, spec=spec, description=desc, build_seconds=time.perf_counter() - start)
 
 
@@ -333,8 +181,6 @@ def _integrator_arrays(desc: SceneDescription) -> tuple[dict, int]:
     if desc.integrator.kind != "path":
         arrays = {k: jnp.asarray(v, jnp.float32) for k, v in params.items() if isinstance(v, (int, float))}
         return arrays, 0
-    from jaxrt.integrators.strategies import MIS_MODES, RR_MODES
-
     arrays = {
         "mis": jnp.asarray(MIS_MODES.index(params["mis"]), jnp.int32),
         "mis_beta": jnp.asarray(params["mis_beta"], jnp.float32),
@@ -349,7 +195,7 @@ def environment_strategy(desc: SceneDescription) -> str | None:
     """How NEE samples the scene's environment (None without one): the
     integrator's ``env_sampling`` with ``auto`` resolved (importance for an envmap,
     tessellated for a skybox, uniform for a constant)."""
-    kinds = [e.kind for e in desc.emitters if e.kind in ("constant", "envmap", "skybox")]
+    kinds = [e.kind for e in desc.emitters if e.kind in ENVIRONMENT_KINDS]
     if not kinds:
         return None
     mode = desc.integrator.params.get("env_sampling", "auto")
@@ -412,8 +258,6 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         fields["point_position"] = jnp.asarray([e.params["position"] for e in points], jnp.float32)
         fields["point_intensity"] = jnp.asarray([e.params["intensity"] for e in points], jnp.float32)
         if any("ies" in e.params for e in points):
-            from jaxrt.lights.ies import ies_table
-
             fields["point_ies"] = tuple(
                 ies_table(e.params["ies"], e.params["ies_scale"]) if "ies" in e.params else None for e in points
             )
@@ -425,8 +269,6 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
                 [e.params["ies_flux_lm"] / (4 * np.pi) if "ies" in e.params else 1.0 for e in points], jnp.float32
             )
     if by_kind["spot"]:
-        from jaxrt.lights.spot import FALLOFF_CODES
-
         spots = by_kind["spot"]
         inner = np.radians([e.params["inner_angle"] for e in spots])
         outer = np.radians([e.params["outer_angle"] for e in spots])
@@ -440,8 +282,6 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         fields["spot_outer"] = jnp.asarray(outer, f32)
         fields["spot_falloff"] = jnp.asarray([FALLOFF_CODES[e.params["falloff"]] for e in spots], jnp.int32)
     if by_kind["projector"]:
-        from jaxrt.lights.projector import projector
-
         fields["projectors"] = tuple(
             projector(e.params["position"], e.params["direction"], e.params["up"], e.params["intensity"],
                       e.params["image"], e.params["fov"], e.params["fov_y"])
@@ -458,19 +298,13 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
             np.sum([np.broadcast_to(e.params["radiance"], (3,)) for e in by_kind["constant"]], axis=0), jnp.float32
         )
     if by_kind["envmap"]:
-        from jaxrt.lights.envmap import environment_map
-
         e = by_kind["envmap"][0].params
         fields["envmap"] = environment_map(e["image"], convention=e["convention"], to_world=e["to_world"], scale=e["scale"])
     if by_kind["skybox"]:
-        from jaxrt.lights.cubemap import cube_map
-
         e = by_kind["skybox"][0].params
         fields["skybox"] = cube_map(e["faces"], scale=e["scale"])
     strategy = environment_strategy(desc)
     if strategy == "tessellated":
-        from jaxrt.lights.tessellated_sky import tessellated_sky_sampler
-
         fields["sky_sampler"] = tessellated_sky_sampler(fields.get("envmap") or fields["skybox"])
     for k in ("point", "spot", "projector", "directional", "constant", "envmap", "skybox"):
         if by_kind[k]:

@@ -16,10 +16,6 @@ from typing import Any
 
 import numpy as np
 
-MATERIAL_KINDS = ("diffuse", "conductor", "dielectric", "plastic")
-EMITTER_KINDS = ("area", "point", "spot", "projector", "directional", "constant", "envmap", "skybox")
-INTEGRATOR_KINDS = ("ao", "normals", "path")
-
 
 @dataclasses.dataclass(frozen=True)
 class CameraDesc:
@@ -44,9 +40,9 @@ class FilmDesc:
     width: int
     height: int
     spp: int
-    filter: str = "box"  # "box" | "gaussian" (Mitsuba 3's, sampled: see jaxrt.film_filter)
+    filter: str = "box"  # "box" | "gaussian" (Mitsuba 3's, sampled: see jaxrt.film.filters)
     filter_stddev: float = 0.5  # gaussian only: standard deviation in pixels (radius 4 stddev)
-    filter_method: str = "importance"  # "importance" | "splat" (Mitsuba's estimator: see jaxrt.film_splat)
+    filter_method: str = "importance"  # "importance" | "splat" (Mitsuba's estimator: see jaxrt.film.splat)
 
 
 @dataclasses.dataclass(frozen=True)

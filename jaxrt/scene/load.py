@@ -32,7 +32,6 @@ from jaxrt.scene.description import (
     CameraDesc,
     EmitterDesc,
     FilmDesc,
-    INTEGRATOR_KINDS,
     IntegratorDesc,
     MaterialDesc,
     MeshDesc,
@@ -55,10 +54,27 @@ from jaxrt.scene.fields import (
     _suggest,
     _vec3,
 )
-from jaxrt.scene.material_params import CONDUCTORS, IOR_NAMES, _material, _materials
-from jaxrt.scene.material_params import MATERIAL_KEYS  # noqa: F401 (defined here before the split)
-from jaxrt.scene.transform_ops import TRANSFORM_OPS  # noqa: F401 (defined here before the split)
-from jaxrt.scene.transform_ops import _shape_transform, _transform, _transform_op
+from jaxrt.scene.material_params import (
+    CONDUCTORS,
+    IOR_NAMES,
+    MATERIAL_KEYS,  # noqa: F401 (defined here before the split)
+    _material,
+    _materials,
+)
+from jaxrt.scene.transform_ops import (
+    TRANSFORM_OPS,  # noqa: F401 (defined here before the split)
+    _shape_transform,
+    _transform,
+    _transform_op,
+)
+from jaxrt.vocabulary import (
+    ENV_SAMPLING_MODES,
+    ENVIRONMENT_KINDS,
+    INTEGRATOR_KINDS,
+    MIS_MODES,
+    RR_MODES,
+    SELECTION_MODES,
+)
 
 __all__ = ["load_description", "CONDUCTORS", "IOR_NAMES"]
 
@@ -84,8 +100,6 @@ EMITTER_KEYS = {
 }
 # How NEE samples the environment: `auto` is importance sampling for an envmap, the
 # tessellated sky for a skybox and uniform directions for a constant environment.
-ENV_SAMPLING_MODES = ("auto", "importance", "tessellated", "uniform")
-ENVIRONMENT_KINDS = ("constant", "envmap", "skybox")
 MAX_SPHERE_SUBDIVISIONS = 8
 MIN_DISK_SEGMENTS = 8
 MAX_DISK_SEGMENTS = 1 << 16
@@ -197,8 +211,6 @@ def _integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
         )
         return IntegratorDesc("ao", {"distance": distance})
     if kind == "path":
-        from jaxrt.integrators.strategies import MIS_MODES, RR_MODES, SELECTION_MODES
-
         v = _mapping(
             ctx,
             v,

@@ -15,6 +15,7 @@ import numpy as np
 from jaxrt.bsdfs.distribution import DISTRIBUTIONS, SHADOWINGS
 from jaxrt.bsdfs.plastic import MODELS as PLASTIC_MODELS
 from jaxrt.errors import JaxrtInputError, SceneError
+from jaxrt.image_io import read_image
 from jaxrt.scene.description import MaterialDesc, TextureDesc
 from jaxrt.scene.fields import (
     _bool,
@@ -88,8 +89,6 @@ def _texture(ctx: _Ctx, v: Mapping, key: str) -> TextureDesc:
         )
     cache_key = (path, encoding, gamma)
     if cache_key not in ctx.textures:
-        from jaxrt.image_io import read_image  # lazy: image decoding is only needed for textures
-
         try:
             pixels = np.asarray(read_image(path, transfer=encoding, gamma=gamma), dtype=np.float32)
         except (JaxrtInputError, OSError, ValueError) as e:

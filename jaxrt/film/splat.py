@@ -4,7 +4,7 @@ A render accumulates two per-pixel films, *first-order* sums and *second-order*
 sums, whose channels depend on ``film.filter_method`` (:func:`film_channels`):
 
 - ``importance`` (every box render, and the Gaussian by filter importance sampling,
-  :mod:`jaxrt.film_filter`): each sample counts in its own pixel with weight 1;
+  :mod:`jaxrt.film.filters`): each sample counts in its own pixel with weight 1;
   first = ``sum L`` (3), second = ``sum L^2`` (3).
 - ``splat`` (Mitsuba 3's ``ImageBlock::put``): the film position ``p`` is uniform in
   its pixel, and the sample's radiance is added with weight ``w = f1(cx - px) f1(cy
@@ -33,7 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from jaxrt.film_filter import GAUSSIAN_RADIUS_STDDEVS
+from jaxrt.film.filters import GAUSSIAN_RADIUS_STDDEVS
 
 __all__ = ["FILTER_METHODS", "film_channels", "splat_reach", "filter_weight", "accumulate", "develop", "develop_jax"]
 

@@ -2,7 +2,7 @@
 
 The traversal loop runs on one core per XLA device (XLA's own threads barely help
 it), so jaxrt shards ray batches over host devices (see
-:func:`jaxrt.bvh.traverse._over_devices`).  XLA reads the device count once, when
+:func:`jaxrt.bvh.query._over_devices`).  XLA reads the device count once, when
 its CPU backend starts, from ``XLA_FLAGS``; importing jaxrt therefore adds
 ``--xla_force_host_platform_device_count=<cores>`` unless the flag is already set or
 ``JAXRT_HOST_DEVICES`` says otherwise (``JAXRT_HOST_DEVICES=1`` disables it).  If JAX
