@@ -26,8 +26,8 @@ WIDTH, HEIGHT, SPP, SEED = 24, 16, 4, 3
 # Integrator variants beside each scene's own settings: the debug integrators and a
 # MIS and RR choice each, on the box.
 VARIANTS = {
-    "cornell-box-ao": ("scenes/cornell-box.yaml", {"integrator.type": "ao"}),
-    "cornell-box-normals": ("scenes/cornell-box.yaml", {"integrator.type": "normals"}),
+    "cornell-box-ao": ("scenes/cornell-box.yaml", {"integrator": {"type": "ao"}}),
+    "cornell-box-normals": ("scenes/cornell-box.yaml", {"integrator": {"type": "normals"}}),
     "cornell-box-balance-rr": ("scenes/cornell-box.yaml", {"integrator.mis": "balance", "integrator.rr": "throughput"}),
 }
 
@@ -50,10 +50,12 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("mode", choices=["save", "compare"])
     parser.add_argument("folder", type=Path)
+    parser.add_argument("--only", default="", help="render only the cases whose name contains this")
     args = parser.parse_args(argv)
     args.folder.mkdir(parents=True, exist_ok=True)
     differing = 0
-    for name, (source, overrides) in _cases().items():
+    cases = {k: v for k, v in _cases().items() if args.only in k}
+    for name, (source, overrides) in cases.items():
         result = _render(source, overrides)
         arrays = {"image": np.asarray(result.image, np.float32), "second_moment": np.asarray(result.second_moment, np.float32)}
         file = args.folder / (name.replace("/", "__") + ".npz")
@@ -67,7 +69,7 @@ def main(argv=None) -> int:
             verdict = "bit-identical" if equal else f"DIFFERS (max |d| {np.max(np.abs(before['image'] - arrays['image'])):.3g})"
         print(f"{name:36s} compile {result.compile_seconds:6.2f} s  render {result.render_seconds:6.2f} s  {verdict}", flush=True)
     if args.mode == "compare":
-        print(f"{len(_cases()) - differing} of {len(_cases())} renders bit-identical")
+        print(f"{len(cases) - differing} of {len(cases)} renders bit-identical")
     return 1 if differing else 0
 
 

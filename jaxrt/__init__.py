@@ -10,10 +10,9 @@ from jaxrt.xla.host_devices import configure_host_devices
 
 configure_host_devices()  # before JAX starts its CPU backend; see jaxrt/xla/host_devices.py
 
+from jaxrt._version import __version__  # noqa: E402
 from jaxrt.api import load_scene, save_image  # noqa: E402
 from jaxrt.errors import JaxrtInputError, SceneError  # noqa: E402
 from jaxrt.progressive import RenderResult, render  # noqa: E402
-
-__version__ = "0.1.0"
 
 __all__ = ["load_scene", "render", "save_image", "RenderResult", "JaxrtInputError", "SceneError", "__version__"]

@@ -23,6 +23,7 @@ import shutil
 import tempfile
 
 import jax
+import pytest
 
 _SHARED = "JAXRT_TESTS_XLA_CACHE"
 
@@ -36,3 +37,12 @@ if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
     # Subprocesses running the jaxrt command line use it too, rather than the
     # user's ~/.cache/jaxrt/xla (jaxrt/xla/compile_cache.py).
     os.environ.setdefault("JAXRT_CACHE_DIR", _cache)
+
+
+@pytest.fixture
+def strict_promotion():
+    """Strict dtype promotion and no implicit rank promotion, as Equinox's tests run:
+    a float64 or a broadcast slipping into float32 code fails the test instead of
+    silently changing its precision (test modules opt in with ``pytestmark``)."""
+    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
+        yield

@@ -18,6 +18,7 @@ from jaxrt.bsdfs.fresnel import fresnel_conductor, fresnel_dielectric
 from jaxrt.sampling import warp
 from jaxrt.scene.material_params import CONDUCTORS
 from jaxrt.testing import HEMISPHERE, Domain, chi2_test, pdf_integral
+from jaxrt.testing.directions import direction
 
 # (theta_i in degrees, alpha) of the rough-conductor chi-square tests.
 CONDUCTOR_CASES = [(30.0, 0.1), (70.0, 0.1), (30.0, 0.5), (70.0, 0.5)]
@@ -25,18 +26,12 @@ CHI2_TEST_COUNT = len(CONDUCTOR_CASES) + 1  # + diffuse
 METALS = ("Au", "Ag", "Cu", "Al")
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 # ------------------------------------------------------------------ helpers
 
 
-def direction(theta_deg: float, phi_deg: float = 0.0) -> np.ndarray:
-    t, p = math.radians(theta_deg), math.radians(phi_deg)
-    return np.array([math.sin(t) * math.cos(p), math.sin(t) * math.sin(p), math.cos(t)], np.float32)
 
 
 def rows(n: int, dtype=jnp.float32, **values) -> dict:

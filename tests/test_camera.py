@@ -31,10 +31,7 @@ LENS_RADIUS = 0.455  # with the 40 degree fov: a 10 px circle of confusion at z 
 WORLD_FROM_CAMERA = transform.look_at([1.0, 2.0, 3.0], [1.5, 1.8, 5.0], [0.0, 1.0, 0.0])
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 @pytest.fixture(scope="module")

@@ -30,10 +30,7 @@ CHI2_PASS_COUNT = 3
 SMALL = dict(sample_count=200_000, res=16)  # enough to reject gross errors quickly
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 @pytest.fixture(scope="module")

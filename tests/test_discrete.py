@@ -28,10 +28,7 @@ sample = jax.jit(sample_discrete)
 pmf_of = jax.jit(discrete_pmf)
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 @pytest.fixture(scope="module")

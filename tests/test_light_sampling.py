@@ -14,6 +14,7 @@ import pytest
 import scipy.stats
 
 import jaxrt
+from jaxrt.color import luminance
 from jaxrt.lights import (
     AREA,
     DIRECTIONAL,
@@ -28,7 +29,6 @@ from jaxrt.lights import (
     triangle_area,
     triangle_to_square,
 )
-from jaxrt.color import luminance
 from jaxrt.scene.types import Emitters, Geometry
 from jaxrt.testing import Domain, chi2_test, pdf_integral, sidak_significance
 
@@ -46,10 +46,7 @@ solid_angle_pdf = jax.jit(area_to_solid_angle_pdf)
 select = jax.jit(select_light)
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 def uniforms(n: int, seed: int = 0, dim: int = 2) -> jax.Array:

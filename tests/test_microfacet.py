@@ -13,6 +13,7 @@ import pytest
 
 from jaxrt.bsdfs import microfacet
 from jaxrt.testing import Domain, chi2_test, pdf_integral
+from jaxrt.testing.directions import direction
 
 # (theta_i in degrees, alpha): normal, oblique and near-grazing views, narrow to wide lobes.
 VISIBLE_CASES = [(30.0, 0.05), (60.0, 0.2), (80.0, 0.5), (0.0, 1.0), (89.9, 0.1)]
@@ -20,15 +21,9 @@ CHI2_TEST_COUNT = len(VISIBLE_CASES)
 ALPHAS = (0.05, 0.2, 0.5, 1.0)
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
-def direction(theta_deg: float, phi_deg: float = 0.0) -> np.ndarray:
-    t, p = math.radians(theta_deg), math.radians(phi_deg)
-    return np.array([math.sin(t) * math.cos(p), math.sin(t) * math.sin(p), math.cos(t)], np.float32)
 
 
 def focused_hemisphere(beta: float) -> Domain:

@@ -19,6 +19,7 @@ from jaxrt.errors import SceneError
 from jaxrt.materials import pack_materials
 from jaxrt.scene import load_description
 from jaxrt.testing import Domain, chi2_test, pdf_integral
+from jaxrt.testing.directions import direction
 
 # (theta_i in degrees, alpha): narrow to wide lobes, normal to grazing views.
 VISIBLE_CASES = [(30.0, 0.05), (70.0, 0.3), (0.0, 1.0), (89.9, 0.1), (85.0, 1.0)]
@@ -59,15 +60,9 @@ MITSUBA_SMOOTH_PLASTIC = (
      [0.0408591, 0.102148, 0.163436]], [0.224981, 0.250969, 0.049309, 0.189344])
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
-def direction(theta_deg: float, phi_deg: float = 0.0) -> np.ndarray:
-    t, p = math.radians(theta_deg), math.radians(phi_deg)
-    return np.array([math.sin(t) * math.cos(p), math.sin(t) * math.sin(p), math.cos(t)], np.float32)
 
 
 def pair_directions() -> tuple[jax.Array, jax.Array]:

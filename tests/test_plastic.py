@@ -52,10 +52,7 @@ eval_jit, pdf_jit, sample_jit, p_spec_jit, transmittance_jit = (
                          plastic.diffuse_transmittance))
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 def plastic_rows(n: int, alpha: float, reflectance=COLOURED, int_ior: float = 1.5, ext_ior: float = 1.0,

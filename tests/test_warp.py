@@ -19,10 +19,7 @@ NGON_BLADES = (3, 5, 6, 8)
 CHI2_TEST_COUNT = len(NGON_BLADES) + 4
 
 
-@pytest.fixture(autouse=True)
-def strict_promotion():
-    with jax.numpy_rank_promotion("raise"), jax.numpy_dtype_promotion("strict"):
-        yield
+pytestmark = pytest.mark.usefixtures("strict_promotion")
 
 
 @pytest.fixture(scope="module")

@@ -19,16 +19,7 @@ their modules.
   coat that is a delta mirror (smooth rows) or a GGX lobe (rough rows).
 """
 
-from jaxrt.bsdfs import (
-    conductor,
-    dielectric,
-    diffuse,
-    fresnel,
-    microfacet,
-    plastic,
-    rough_conductor,
-    smooth_conductor,
-)
+from jaxrt.bsdfs import conductor, dielectric, diffuse, fresnel, microfacet, plastic, rough_conductor, smooth_conductor
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 
 BY_KIND = {"diffuse": diffuse, "conductor": conductor, "dielectric": dielectric, "plastic": plastic}

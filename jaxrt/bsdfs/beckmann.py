@@ -58,7 +58,7 @@ import jax.scipy.special as jsp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.bsdfs._math import as_float, dot, normalize, safe_div, safe_sqrt
+from jaxrt.vecmath import as_float, dot, normalize, safe_div, safe_sqrt
 from jaxrt.bsdfs.microfacet import ALPHA_MIN, smith_g1_from_root, smith_g_from_roots
 
 __all__ = [

@@ -56,7 +56,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-from jaxrt.bsdfs._math import as_float
+from jaxrt.vecmath import as_float
 
 __all__ = ["BSDFSample", "delta_eval", "delta_pdf"]
 

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from jaxrt.bsdfs import rough_conductor, smooth_conductor
-from jaxrt.bsdfs._math import as_float
+from jaxrt.vecmath import as_float
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 
 __all__ = ["SMOOTH_ROUGHNESS", "is_smooth", "shared_smoothness", "eval", "pdf", "sample"]

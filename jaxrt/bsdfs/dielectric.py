@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from jaxrt.bsdfs._math import as_float, reflect_z, safe_div
+from jaxrt.vecmath import as_float, reflect_z, safe_div
 from jaxrt.bsdfs.bsdf_sample import BSDFSample, delta_eval, delta_pdf
 from jaxrt.bsdfs.fresnel import fresnel_dielectric
 

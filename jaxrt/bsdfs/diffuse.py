@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from jaxrt.bsdfs._math import as_float
+from jaxrt.vecmath import as_float
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 from jaxrt.sampling.warp import square_to_cosine_hemisphere
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.bsdfs._math import as_float, safe_div, safe_sqrt
+from jaxrt.vecmath import as_float, safe_div, safe_sqrt
 
 __all__ = ["fresnel_dielectric", "fresnel_conductor"]
 

@@ -35,7 +35,7 @@ import math
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.bsdfs._math import as_float, dot, normalize, safe_div, safe_sqrt
+from jaxrt.vecmath import as_float, dot, normalize, safe_div, safe_sqrt
 from jaxrt.sampling.warp import square_to_uniform_disk_concentric, uniform_disk_to_square_concentric
 
 __all__ = [

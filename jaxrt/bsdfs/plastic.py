@@ -90,7 +90,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float
 
-from jaxrt.bsdfs._math import as_float, dot, normalize, reflect, reflect_z, safe_div
+from jaxrt.vecmath import as_float, dot, normalize, reflect, reflect_z, safe_div
 from jaxrt.vecmath import component_sum
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS, shared_smoothness

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from jaxrt.bsdfs._math import as_float, dot, normalize, reflect, safe_div
+from jaxrt.vecmath import as_float, dot, normalize, reflect, safe_div
 from jaxrt.bsdfs.bsdf_sample import BSDFSample
 from jaxrt.bsdfs.fresnel import fresnel_conductor
 from jaxrt.bsdfs import distribution

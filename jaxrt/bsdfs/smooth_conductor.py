@@ -14,7 +14,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from jaxrt.bsdfs._math import as_float, reflect_z
+from jaxrt.vecmath import as_float, reflect_z
 from jaxrt.bsdfs.bsdf_sample import BSDFSample, delta_eval, delta_pdf
 from jaxrt.bsdfs.fresnel import fresnel_conductor
 

@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.bsdfs import distribution
-from jaxrt.bsdfs._math import dot, reflect
+from jaxrt.vecmath import dot, reflect
 from jaxrt.bsdfs.fresnel import fresnel_dielectric
 
 __all__ = [

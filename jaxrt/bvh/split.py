@@ -5,12 +5,8 @@ as its detailed meshes make the BVH's root box the whole room, so every ray walk
 the tree.  Tested apart, against every ray in one fused pass like a small scene's
 :class:`~jaxrt.bvh.triangle_list.TriangleList`, they leave the BVH the box of the
 meshes alone, and the walk's root-box filter (``wanted`` in
-:func:`jaxrt.bvh.traverse._traverse`) skips the rays that never enter it.  On
-spot-point (a torus and a gem in a room; 16 of its 2400 triangles are its two
-rectangles and a cube) that box is entered by 30 % of the camera rays and 25 % of
-random rays from their hits, and 8192 of either took 0.47-0.55x the time for
-closest hits and 0.29-0.53x for occlusion (one device, best of 10), with the same
-t and primitive for every ray (2026-12-22).
+:func:`jaxrt.bvh.traverse._traverse`) skips the rays that never enter it
+(measured on spot-point: experiments/results/bvh.md, "Walk design").
 
 The list is queried first; the walk then only looks for hits nearer than the
 list's (its interval ends at the list's hit, so a tie at exactly equal t goes to the

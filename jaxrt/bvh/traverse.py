@@ -17,37 +17,22 @@ Per step each slot does up to two things, chosen by its own state:
   queued no leaf is followed by a second one in the same step
   (:data:`DEFAULT_NODE_VISITS`).
 
-Doing both in one step (rather than one or the other) cut the refills of a query by
-10-22 % and its time to 0.79-0.98 of the one-or-the-other walk in seven of eight
-cases (1.05 in the eighth: camera shadow rays of spot-point), with bit-identical
-hits (spot-point and envmap-sun, camera and random rays, one device).
+Doing both in one step, rather than one or the other, cuts the refills of a query.
 
 When the batch runs dry, slots finish one by one while a step of k slots costs
-about the same however few still walk: on the queries of real path vertices
-(envmap-sun, spot-point) only 8-53 % of slot-steps were walking.  So once no ray is
-queued and the walking rays fit into fewer slots, they move (in order, with all
-their state) into a narrower set of slots and walk on there
-(:data:`DEFAULT_TAIL_SLOTS`).  The answers are bit-identical; those queries took
-0.5-0.93 of the time (one device, interleaved; 2026-12-17).  The price is a second
-copy of the step in the program: the two queries compiled in about 1.5x the time
-(+1 to +8 s on envmap-sun's BVH, three alternating processes on a loaded machine).
-
-Two node visits per step: an emulation of envmap-sun's walks counted 10-19 box tests
-per ray against 1.4-3.4 triangle tests, so steps were the nodes' to cut.  A second
-visit took envmap-sun's 64-spp render to 0.94x and spot-point's to 0.90x; a third
-cost more than it saved (1.04-1.05x against two); answers bit-identical
-(2026-12-18).
+about the same however few still walk, so once no ray is queued and the walking
+rays fit into fewer slots, they move (in order, with all their state) into a
+narrower set of slots and walk on there (:data:`DEFAULT_TAIL_SLOTS`); the answers
+are bit-identical, at the price of a second copy of the step in the program.
 
 Each test in a step is one kernel with one output (the triangle test's distance,
 the box visit's next row and entered leaf as two rows of one array), and a slot's
-leaves are two packed leaf words instead of four indices: XLA:CPU emits a kernel per
-output of a fused computation, and a step that runs every test went from 46 kernels
-to 25.  The barycentrics, which only the nearest hit needs, are computed once per
-ray after the walk.  Renders (in-process, alternating, 8 rounds, min / median):
-envmap-sun 0.94x / 0.90x, spot-point 1.03x / 0.95x, glass-caustic and mis-plates
-0.99-1.02x (their rays meet few triangles); answers bit-identical (2026-12-21).  The
-kernel count alone did not decide it: with the triangle rows gathered inside the
-test's kernel the walk had as few kernels and rendered 1.10-1.13x slower.
+leaves are two packed leaf words instead of four indices, because XLA:CPU emits a
+kernel per output of a fused computation.  The barycentrics, which only the nearest
+hit needs, are computed once per ray after the walk.
+
+The measurements behind each of these choices are in experiments/results/bvh.md
+("Walk design").
 
 Closest-hit traversal keeps the nearest hit and culls boxes farther than it;
 occlusion stops a ray at its first hit.
@@ -65,15 +50,9 @@ from jax import lax
 
 from jaxrt.bvh.build import DEFAULT_BINS, DEFAULT_LEAF_SIZE, build_bvh
 from jaxrt.bvh.layout import LEAF_COUNT_BITS, leaf_triangles, threaded_nodes
-from jaxrt.bvh.triangle import (
-    ShearedRay,
-    barycentrics,
-    hit_distance,
-    permuted_triangles,
-    shear_ray,
-)
-from jaxrt.xla.compaction import in_order
+from jaxrt.bvh.triangle import ShearedRay, barycentrics, hit_distance, permuted_triangles, shear_ray
 from jaxrt.vecmath import component_any, component_max, component_min
+from jaxrt.xla.compaction import in_order
 
 DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8

@@ -34,8 +34,8 @@ import numpy as np
 from jax import lax
 
 from jaxrt.bvh.triangle import edge_functions, intersect_triangles, permuted_triangles, shear_ray
-from jaxrt.xla.fusion import materialize
 from jaxrt.vecmath import component_any, first_minimum
+from jaxrt.xla.fusion import materialize
 
 __all__ = ["TriangleList", "triangle_list", "list_query", "MAX_TRIANGLES", "CHUNK_RAYS"]
 

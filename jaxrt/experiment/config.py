@@ -39,8 +39,6 @@ CONFIG_KEYS = (
 STRATEGY_KEYS = (
     "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling",
 )
-#: Strategy keys that are arrays in the compiled program: changing them does not recompile.
-ARRAY_KEYS = ("mis", "mis_beta", "rr", "rr_p", "rr_depth")
 
 _NAME = re.compile(r"[A-Za-z0-9._=+-]+")
 _STRATEGY_PATH = re.compile(r"strategies\[(\d+)\]\.([A-Za-z_]+)")

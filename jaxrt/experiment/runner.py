@@ -23,9 +23,15 @@ from pathlib import Path
 
 import yaml
 
+from jaxrt._version import __version__
+from jaxrt.api import load_scene
 from jaxrt.errors import JaxrtInputError
 from jaxrt.experiment import metrics
 from jaxrt.experiment.config import Budget, ExperimentConfig, load_config
+from jaxrt.experiment.plots import write_plots
+from jaxrt.experiment.summary import summarize, write_summary
+from jaxrt.image_io import read_exr, write_exr
+from jaxrt.progressive import render
 
 #: Columns of measurements.csv, one row per render.
 MEASUREMENT_FIELDS = (
@@ -77,10 +83,9 @@ def _git_commit() -> str | None:
 def _meta() -> dict:
     import jax
 
-    import jaxrt
 
     return {
-        "jaxrt_version": jaxrt.__version__,
+        "jaxrt_version": __version__,
         "git_commit": _git_commit(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "machine": {
@@ -121,17 +126,16 @@ def _prepare_folder(cfg: ExperimentConfig, out_dir) -> Path:
 def _render(scene, budget: Budget, seed: int):
     """One render at `budget`; a time budget adds passes until its seconds are used
     (the pass in flight finishes, so it runs over by at most one pass)."""
-    import jaxrt
 
     if budget.kind == "spp":
-        result = jaxrt.render(scene, int(budget.value), seed, progress=False)
+        result = render(scene, int(budget.value), seed, progress=False)
         if result.interrupted:
             raise KeyboardInterrupt
         return result
     # The budget runs on the render's own clock, so render_seconds >= budget (a clock
     # started before the call also counted the setup, and a fast pass could end the
     # render before render_seconds reached the budget).
-    result = jaxrt.render(scene, 1 << 30, seed, progress=False, seconds=float(budget.value))
+    result = render(scene, 1 << 30, seed, progress=False, seconds=float(budget.value))
     if result.interrupted:
         raise KeyboardInterrupt  # a real Ctrl-C: keep what was finished, stop the run
     return result
@@ -157,13 +161,11 @@ def run_experiment(
     **Raises:** :class:`JaxrtInputError` for a bad config, before anything renders.
     Ctrl-C stops after the current render; everything finished is kept.
     """
-    import jaxrt
-    from jaxrt.image_io import read_exr, write_exr
 
     say = log or (lambda _msg: None)
     cfg = load_config(config, overrides)
     scenes = {
-        s.name: jaxrt.load_scene(cfg.scene, width=cfg.width, height=cfg.height, overrides=s.overrides())
+        s.name: load_scene(cfg.scene, width=cfg.width, height=cfg.height, overrides=s.overrides())
         for s in cfg.strategies
     }
     spec = next(iter(scenes.values())).spec
@@ -183,7 +185,7 @@ def run_experiment(
         write_exr(ref_file, reference, {"source": cfg.reference["file"]})
     else:
         ref = cfg.reference
-        result = jaxrt.render(scenes[ref["strategy"]], ref["spp"], ref["seed"], progress=False)
+        result = render(scenes[ref["strategy"]], ref["spp"], ref["seed"], progress=False)
         if result.interrupted:
             raise KeyboardInterrupt
         reference = result.image
@@ -203,7 +205,7 @@ def run_experiment(
                 compile_seconds = 0.0
                 if b.kind == "seconds" and s.name not in warmed:
                     # Compile before the clock starts, so a time budget is all rendering.
-                    compile_seconds = jaxrt.render(scenes[s.name], 1, 0, progress=False).compile_seconds
+                    compile_seconds = render(scenes[s.name], 1, 0, progress=False).compile_seconds
                 warmed.add(s.name)
                 seed = cfg.seed + rep
                 result = _render(scenes[s.name], b, seed)
@@ -229,8 +231,6 @@ def run_experiment(
     if not (out / "measurements.csv").is_file():
         write_measurements(out, rows)
 
-    from jaxrt.experiment.plots import write_plots
-    from jaxrt.experiment.summary import summarize, write_summary
 
     table, maps = summarize(cfg, out, rows)
     for (strategy, budget), (across, moments) in maps.items():

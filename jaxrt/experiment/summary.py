@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxrt.experiment import metrics
-from jaxrt.experiment.config import Budget, ExperimentConfig
+from jaxrt.experiment.config import ExperimentConfig
 
 #: Columns of summary.csv, one row per strategy x budget.
 SUMMARY_FIELDS = (
@@ -158,8 +158,3 @@ def write_summary(cfg: ExperimentConfig, out: Path, table: list[dict]) -> None:
         w.writeheader()
         w.writerows({k: ("" if v is None else v) for k, v in t.items()} for t in table)
     (out / "summary.md").write_text(markdown(cfg, table), encoding="utf-8")
-
-
-def budget_of(cfg: ExperimentConfig, row: dict) -> Budget:
-    """The config's Budget that a summary row belongs to."""
-    return next(b for b in cfg.budgets if b.kind == row["budget_kind"] and float(b.value) == float(row["budget"]))

@@ -31,9 +31,9 @@ import jax.numpy as jnp
 from jax import lax
 
 from jaxrt.bsdfs import BY_KIND, BSDFSample
-from jaxrt.xla.fusion import materialize
 from jaxrt.materials import lookup_texture
 from jaxrt.scene.types import Scene, SceneSpec
+from jaxrt.xla.fusion import materialize
 
 # Lanes per chunk of the kind-ordered batch.  A chunk that straddles a kind boundary
 # runs both kinds, so larger chunks waste up to (kinds - 1) x CHUNK lanes of shading,

@@ -16,10 +16,11 @@ random number is derived per (pixel, sample, bounce, purpose)
 (:mod:`jaxrt.sampling.rng`), so two strategies rendered with one seed draw the same
 numbers for the same decisions.
 
-Lights: NEE samples area triangles, point and directional lights and the constant
-environment from the scene's light table (:mod:`jaxrt.lights`); BSDF-sampled rays
-that find an emitting triangle or escape to the environment get the matching MIS
-weight.
+Lights: NEE samples every kind the scene's light table holds (area triangles and
+disks, point lights with their IES profiles, spots, projectors, directional lights,
+sphere lights and the environment) through :func:`jaxrt.lights.sample.sample_light`;
+BSDF-sampled rays that find an emitting shape or escape to the environment get the
+matching MIS weight.
 """
 
 from __future__ import annotations
@@ -37,11 +38,7 @@ from jaxrt.float_error import offset_ray_origin
 from jaxrt.integrators.bsdf_dispatch import eval_and_sample_bsdf, kind_order, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction
-from jaxrt.lights import (
-    light_pmf_of_sphere_triangle,
-    light_pmf_of_triangle,
-    selection_scale,
-)
+from jaxrt.lights import light_pmf_of_sphere_triangle, light_pmf_of_triangle, selection_scale
 from jaxrt.lights.area import triangle_area
 from jaxrt.lights.disk import disk_area
 from jaxrt.lights.environment import environment_pdf

@@ -39,48 +39,33 @@ from jax import lax
 
 from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
-from jaxrt.xla.compaction import in_order
 from jaxrt.film.splat import accumulate, film_channels, filter_weight
-from jaxrt.xla.fusion import materialize
-from jaxrt.xla.host_devices import host_mesh
 from jaxrt.integrators.path import PathState, Tracer, path_vertex
 from jaxrt.sampling.rng import Streams
 from jaxrt.scene.types import Scene, SceneSpec
+from jaxrt.xla.compaction import in_order
+from jaxrt.xla.fusion import materialize
+from jaxrt.xla.host_devices import host_mesh
 
-# Path slots per device.  Each iteration costs about the same whatever the number of
-# live slots, and the loop's tail (the last paths ending while no work is left) costs
-# up to max_depth iterations at falling occupancy; with at least ~16 paths per slot
-# per call the tail stays a small share.  On the Cornell box at 256x256, 4096 to
-# 32768 slots all ran within the machine's noise of each other
-# (experiments/bench_path.py --sweep-slots); 8192 keeps memory modest.
+# Path slots per device: 4096 to 32768 render alike, 8192 keeps memory modest.  The
+# measurements behind this module's constants: experiments/results/path-vertex.md
+# ("Path-slot schedule").
 PATH_SLOTS = 8192
-# Paths per slot per call.  Each call ends with its own tail, and the tail of an
-# unbounded, Russian-roulette-ended scene is long: with 16, a 64-spp furnace render
-# (four calls) kept only 58 % of its lane-slots busy, with 64 (one call) 85 %, and
-# rendered in 0.70x the time; cornell-box 0.92 -> 0.98 busy, 0.87x; glass-caustic
-# 0.83 -> 0.95, envmap-sun 0.87 -> 0.95 (2026-12-18; 128 gained nothing more).  A
-# time budget (``render(seconds=...)``) takes calls of PATHS_PER_SLOT_TIMED, so it
-# runs over by a shorter call.
+# Paths per slot per call: each call ends with its own tail of idle slots, so fewer,
+# longer calls keep more lanes busy.  A time budget (``render(seconds=...)``) takes
+# calls of PATHS_PER_SLOT_TIMED, so it runs over by a shorter call.
 PATHS_PER_SLOT = 64
 PATHS_PER_SLOT_TIMED = 16
-# A splatting film adds each ended path to (2 n + 1)^2 pixels.  Scattering that per
-# iteration (11 channels x 25 pixels per ended path) cost as much as the shading on
-# the CPU, so ended paths only store their estimate at their work item, and the
-# list is splatted after the loop by shifted slices of that buffer, SPLAT_CHUNK
-# items at a time: the pass's sums over a chunk stay in cache, and a part-filled
-# buffer splats only its filled chunks.  One pass over 524288 items took 58 ms,
-# four chunks of 131072 42 ms, and 300000 items of that buffer 64 vs 31 ms
-# (thinlens, 2026-12-18; chunks of 65536 the same, of 262144 slower).
+# A splatting film adds each ended path to (2 n + 1)^2 pixels; scattering that per
+# iteration cost as much as the shading, so ended paths store their estimate at
+# their work item and the list is splatted after the loop, SPLAT_CHUNK items at a
+# time (a chunk's sums stay in cache; a part-filled buffer splats only its chunks).
 SPLAT_CHUNK = 131072
-# The loop's tail lasts as long as its longest path.  Paths ended only by Russian
-# roulette (an unbounded or very deep limit) leave a long one: a 64-spp furnace
-# render kept 81 % of its lane-slots busy.  In such scenes, once no work is left
-# and the live paths fit PATH_TAIL_SLOTS lanes, they move into a batch that narrow
-# and finish there: furnace rendered in 0.83x the time (256 lanes: 0.97-0.98x of
-# that, within noise).  The narrow batch is a second copy of the vertex in the
-# program, so the compile time about doubles (furnace 5.9 -> 11.4 s); under a depth
-# limit of TAIL_MIN_DEPTH segments or less the tail is short (cornell-box, limit 8:
-# 97.5 % busy, 0.98x for 4.5 -> 8.8 s of compile) and the loop stays one phase.
+# The loop's tail lasts as long as its longest path, long where only Russian
+# roulette ends paths: there, once no work is left and the live paths fit
+# PATH_TAIL_SLOTS lanes, they finish in a batch that narrow.  The narrow batch is a
+# second copy of the vertex in the program (about twice the compile time), so under
+# a depth limit of TAIL_MIN_DEPTH segments or less the loop stays one phase.
 PATH_TAIL_SLOTS = 1024
 TAIL_MIN_DEPTH = 16
 
@@ -172,11 +157,8 @@ def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, esti
     target = first - far + jnp.arange(n_t, dtype=jnp.int32)
     t_pix = jnp.where(target >= 0, target, 0) % n_pix
     t_col, t_row = t_pix % width, t_pix // width
-    # As buffers, and each channel its own sum: with the channels concatenated in
-    # the loop and the target's column and row fused in, XLA can redo the integer
-    # divisions and the weights for every channel of every offset.  Both changes
-    # together: 32.5 -> 11.1 ms for 131072 items on one core, the same sums to the
-    # bit (2026-12-17).
+    # As buffers, and each channel its own sum: otherwise XLA redoes the integer
+    # divisions and the weights for every channel of every offset.
     src_l, src_wx, src_wy, t_col, t_row = materialize((src_l, src_wx, src_wy, t_col, t_row))
     sw = sww = jnp.zeros(n_t)
     swl, swwl, swwll = ([jnp.zeros(n_t)] * 3 for _ in range(3))

@@ -6,7 +6,8 @@ code that lives in the scene's integrator arrays, not in the program: an experim
 comparing six MIS heuristics or sweeping a survival probability compiles once.
 
 MIS (the lecture's "MIS revisited" slides; Veach 1997 ch. 9).  Two techniques can
-produce a path that ends on an area light: next event estimation (density ``p_nee``,
+produce a path that ends on an area light, a sphere light or the environment: next
+event estimation (density ``p_nee``,
 light selection included, per solid angle) and BSDF sampling (``p_bsdf``).  Each
 technique's contribution is multiplied by its weight, and for every path the weights
 of the techniques that can produce it sum to one:
@@ -21,9 +22,8 @@ of the techniques that can produce it sum to one:
 
 Paths only one technique can produce always get weight 1 from it, under every mode
 (so every mode is unbiased): emission reached through a delta BSDF lobe (NEE cannot
-sample it), escaped rays that see the environment (not sampled by NEE yet), and
-point or directional lights (BSDF sampling cannot hit them; so ``bsdf`` means "BSDF
-sampling wherever NEE has a partner").
+sample it), and point, spot, projector or directional lights (BSDF sampling cannot
+hit them; so ``bsdf`` means "BSDF sampling wherever NEE has a partner").
 
 Russian roulette, applied to indirect light only, after NEE at a vertex has been
 added (a terminated path keeps it), at vertices whose path has at least

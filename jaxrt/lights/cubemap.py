@@ -38,9 +38,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from jaxrt.color import luminance
 from jaxrt.image_io.ldr import read_ldr
 
-__all__ = ["FACE_NAMES", "CubeMap", "cube_map", "load_cube_map", "direction_to_face_uv", "cube_radiance"]
+__all__ = ["FACE_NAMES", "CubeMap", "cube_map", "cube_mean_luminance", "load_cube_map", "direction_to_face_uv", "cube_radiance"]
 
 FACE_NAMES = ("posx", "negx", "posy", "negy", "posz", "negz")
 # The four faces around the horizon (Y up), which the Humus files store upside down.
@@ -131,3 +132,8 @@ def cube_radiance(cube: CubeMap, d: Float[ArrayLike, "n 3"]) -> Float[Array, "n 
     top = f[face, ya, xa] * (1 - fx) + f[face, ya, xb] * fx
     bottom = f[face, yb, xa] * (1 - fx) + f[face, yb, xb] * fx
     return (top * (1 - fy) + bottom * fy) * cube.scale
+
+
+def cube_mean_luminance(cube: CubeMap) -> float:
+    """Mean luminance of the cube map's texels (host)."""
+    return float(luminance(np.asarray(cube.faces, np.float64) * np.asarray(cube.scale, np.float64)).mean())

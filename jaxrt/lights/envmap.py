@@ -50,11 +50,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from jaxrt.color import REC709_LUMINANCE
-from jaxrt.xla.fusion import materialize
+from jaxrt.color import REC709_LUMINANCE, luminance
 from jaxrt.image_io import read_image
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
 from jaxrt.vecmath import atan2, dot, mat_vec, sincos
+from jaxrt.xla.fusion import materialize
 
 __all__ = [
     "CONVENTIONS",
@@ -68,6 +68,7 @@ __all__ = [
     "env_pdf",
     "PDF_FLOOR",
     "sampling_knots",
+    "envmap_mean_luminance",
 ]
 
 CONVENTIONS = ("mitsuba", "lecture")
@@ -320,3 +321,12 @@ def sample_env(
     # The lookup's (u, v) once for the radiance and the density (as env_pdf computes it).
     dm, uv_d = _map_uv(env, d)
     return d, _radiance_at(env, uv_d), _pdf_at(env, dm, uv_d)
+
+
+def envmap_mean_luminance(env: EnvironmentMap) -> float:
+    """Mean luminance of the map's radiance over the sphere (host; rows weighted by
+    the solid angle of their latitude band)."""
+    image = np.asarray(env.image, np.float64) * np.asarray(env.scale, np.float64)
+    h = image.shape[0]
+    sin_theta = np.sin((np.arange(h) + 0.5) / h * math.pi)
+    return float(np.average(luminance(image).mean(axis=1), weights=sin_theta))

@@ -17,18 +17,7 @@ from jaxrt.bsdfs.plastic import MODELS as PLASTIC_MODELS
 from jaxrt.errors import JaxrtInputError, SceneError
 from jaxrt.image_io import read_image
 from jaxrt.scene.description import MaterialDesc, TextureDesc
-from jaxrt.scene.fields import (
-    _bool,
-    _choice,
-    _Ctx,
-    _describe,
-    _join,
-    _mapping,
-    _number,
-    _path,
-    _rgb,
-    _suggest,
-)
+from jaxrt.scene.fields import _bool, _choice, _Ctx, _describe, _join, _mapping, _number, _path, _rgb, _suggest
 
 __all__ = ["CONDUCTORS", "DISTRIBUTIONS", "IOR_NAMES", "MATERIAL_KEYS", "PLASTIC_MODELS", "SHADOWINGS"]
 
