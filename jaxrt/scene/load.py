@@ -30,6 +30,7 @@ from jaxrt.scene.load_settings import parse_camera, parse_film, parse_integrator
 from jaxrt.scene.load_shapes import parse_shape
 from jaxrt.scene.material_params import CONDUCTORS, IOR_NAMES, _materials
 from jaxrt.vocabulary import ENVIRONMENT_KINDS
+from jaxrt.scene.mitsuba_import import locate, mitsuba_to_mapping
 
 __all__ = ["load_description", "CONDUCTORS", "IOR_NAMES"]
 
@@ -118,7 +119,6 @@ def _load_mitsuba(path: Path, base_dir, overrides) -> SceneDescription:
     converted mapping.  Errors found after conversion are re-keyed to the XML line
     of the element they came from.
     """
-    from jaxrt.scene.mitsuba_import import locate, mitsuba_to_mapping
 
     params = {k[1:]: v for k, v in (overrides or {}).items() if str(k).startswith("$")}
     rest = {k: v for k, v in (overrides or {}).items() if not str(k).startswith("$")}
