@@ -13,6 +13,19 @@ configure_host_devices()  # before JAX starts its CPU backend; see jaxrt/xla/hos
 from jaxrt._version import __version__  # noqa: E402
 from jaxrt.api import load_scene, save_image  # noqa: E402
 from jaxrt.errors import JaxrtInputError, SceneError  # noqa: E402
-from jaxrt.progressive import RenderResult, render  # noqa: E402
+from jaxrt.progressive import RenderResult, render, render_image  # noqa: E402
+from jaxrt.scene.parameters import parameters, with_parameters  # noqa: E402
 
-__all__ = ["load_scene", "render", "save_image", "RenderResult", "JaxrtInputError", "SceneError", "__version__"]
+__all__ = [
+    "load_scene", "render", "render_image", "save_image", "parameters", "with_parameters", "fit",
+    "RenderResult", "JaxrtInputError", "SceneError", "__version__",
+]
+
+
+def fit(source, overrides=(), out=None, *, progress: bool = True, write: bool = True):
+    """Fit scene parameters to a target image (:func:`jaxrt.fitting.fit`, whose
+    docstring has the arguments).  Imported on first use: the solvers' libraries
+    (optimistix, equinox, optax) add half a second to ``import jaxrt``."""
+    from jaxrt.fitting import fit as _fit
+
+    return _fit(source, overrides, out, progress=progress, write=write)

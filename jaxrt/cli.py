@@ -1,4 +1,5 @@
-"""Command line: ``jaxrt render SCENE [--spp N] [--seed S] [--out FILE] ...``.
+"""Command line: ``jaxrt render SCENE [--spp N] [--seed S] [--out FILE] ...``,
+``jaxrt experiment CONFIG [KEY=VALUE ...]`` and ``jaxrt fit CONFIG [KEY=VALUE ...]``.
 
 Compiled programs are kept on disk between runs (:mod:`jaxrt.xla.compile_cache`;
 ``JAXRT_CACHE_DIR`` picks the folder, empty turns it off).
@@ -93,6 +94,19 @@ def _parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--out", help="results folder (default results/NAME-TIMESTAMP); an existing one resumes")
     e.add_argument("--quiet", action="store_true", help="no per-render log lines")
+    f = sub.add_parser(
+        "fit", help="fit scene parameters to a target image",
+        description="Fit named scene parameters (light positions, intensities, radiances, angles, "
+        "reflectances) to a target image with an optimistix solver (config format: docs/fitting.md).",
+    )
+    f.add_argument("config", help="fit config (YAML)")
+    f.add_argument(
+        "overrides", nargs="*", metavar="KEY=VALUE",
+        help="override a config key (solver=dogleg, spp=8) or a parameter's start or bounds "
+        "(parameters.emitters[0].intensity.init=[1,1,1])",
+    )
+    f.add_argument("--out", help="results folder (default results/fit-NAME-TIMESTAMP)")
+    f.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -139,6 +153,23 @@ def _experiment(args) -> int:
     return 0
 
 
+def _fit(args) -> int:
+    import numpy as np
+
+    import jaxrt
+
+    result = jaxrt.fit(args.config, args.overrides, args.out, progress=not args.quiet)
+    for name, value in result.best_parameters.items():
+        print(f"{name} = {np.round(np.asarray(value), 6).tolist()}")
+    state = "interrupted" if result.interrupted else ("converged" if result.converged else "stopped at max_steps")
+    print(
+        f"wrote {result.out}: {state} after {result.steps} steps, loss {result.best_loss:.4g}, "
+        f"{result.seconds:.1f} s ({result.first_step_seconds:.1f} s in the first step, compiling)",
+        file=sys.stderr,
+    )
+    return 130 if result.interrupted else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from jaxrt.errors import JaxrtInputError
 
@@ -151,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
             return _render(args)
         if args.command == "experiment":
             return _experiment(args)
+        if args.command == "fit":
+            return _fit(args)
     except JaxrtInputError as e:
         print(f"jaxrt: error: {e}", file=sys.stderr)
         return 2

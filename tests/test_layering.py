@@ -24,7 +24,7 @@ LAYERS = (
     ("scene types", ("jaxrt.scene.types",)),
     ("integrators", ("jaxrt.lights.sample", "jaxrt.integrators")),
     ("loader and compiler", ("jaxrt.scene",)),
-    ("rendering and experiments", ("jaxrt.progressive", "jaxrt.api", "jaxrt.experiment", "jaxrt.testing")),
+    ("rendering and experiments", ("jaxrt.progressive", "jaxrt.api", "jaxrt.experiment", "jaxrt.fitting", "jaxrt.testing")),
     ("entry points", ("jaxrt.cli", "jaxrt")),
 )
 

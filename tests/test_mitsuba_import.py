@@ -79,12 +79,12 @@ def test_defaults_parameters_and_refs(tmp_path):
         <shape type="rectangle"><ref name="bsdf" id="grey"/></shape>
         """,
     )
-    mapping, _ = mitsuba_to_mapping(path)
+    mapping, _, _ = mitsuba_to_mapping(path)
     assert mapping["materials"]["grey"] == {"type": "diffuse", "reflectance": [0.25, 0.25, 0.5]}
     assert [s["material"] for s in mapping["shapes"]] == ["grey", "grey"]
     assert mapping["shapes"][0]["radius"] == 2.0
     # parameters passed in override the file's defaults (as Mitsuba's load_file(**params))
-    mapping, _ = mitsuba_to_mapping(path, {"albedo": 0.75})
+    mapping, _, _ = mitsuba_to_mapping(path, {"albedo": 0.75})
     assert mapping["materials"]["grey"]["reflectance"] == [0.75, 0.75, 0.5]
     desc = load_description(path, overrides={"$r": 3, "film.spp": 7})
     assert desc.film.spp == 7
@@ -145,7 +145,7 @@ def test_lookat_camera_and_fov_axes(tmp_path):
 
 def test_mitsuba_defaults(tmp_path):
     sensor = '<sensor type="perspective"><float name="fov" value="30"/></sensor>'
-    mapping, _ = mitsuba_to_mapping(write(tmp_path, RECT, sensor))
+    mapping, _, _ = mitsuba_to_mapping(write(tmp_path, RECT, sensor))
     assert mapping["film"] == {"width": 768, "height": 576, "filter": "gaussian", "filter_method": "splat", "spp": 4}
     assert mapping["camera"]["near_clip"] == 1e-2 and mapping["camera"]["far_clip"] == 1e4
     assert mapping["integrator"] == {
@@ -162,7 +162,7 @@ def test_mitsuba_defaults(tmp_path):
         <shape type="rectangle"/>
         """,
     )
-    mapping, _ = mitsuba_to_mapping(path)
+    mapping, _, _ = mitsuba_to_mapping(path)
     assert mapping["integrator"]["max_depth"] == UNLIMITED_DEPTH
     mats = [mapping["materials"][s["material"]] for s in mapping["shapes"]]
     assert mats[0] == {
@@ -191,7 +191,7 @@ def test_emitter_spectra_are_d65_and_frames(tmp_path):
         <shape type="rectangle"><bsdf type="diffuse"><spectrum name="reflectance" value="0.5"/></bsdf></shape>
         """,
     )
-    mapping, _ = mitsuba_to_mapping(path)
+    mapping, _, _ = mitsuba_to_mapping(path)
     point, point2, spot, sun = mapping["emitters"]
     assert np.allclose(point["intensity"], 2 * np.array(D65_RGB))
     assert point2["intensity"] == [2.0] * 3 and np.allclose(point2["position"], [1, 2, 3])
@@ -214,7 +214,7 @@ def test_twosided_and_textures(tmp_path):
         </shape>
         """,
     )
-    mapping, _ = mitsuba_to_mapping(path)
+    mapping, _, _ = mitsuba_to_mapping(path)
     mat = mapping["materials"][mapping["shapes"][0]["material"]]
     assert mat["two_sided"] is True and mat["reflectance"] == {"texture": "t.png", "filter": "bilinear", "encoding": "linear"}
     load_description(path)
@@ -319,7 +319,7 @@ def test_rgbe_decode_choices(tmp_path):
     np.testing.assert_allclose(floor, 0.75)
     np.testing.assert_allclose(centre, 192.5 / 256)
     path = write(tmp_path, RECT + '<emitter type="envmap"><string name="filename" value="m.hdr"/></emitter>')
-    mapping, _ = mitsuba_to_mapping(path)
+    mapping, _, _ = mitsuba_to_mapping(path)
     assert mapping["emitters"][0]["rgbe_decode"] == "mitsuba"
     desc = load_description(path)
     np.testing.assert_allclose(desc.emitters[0].params["image"], 0.75)

@@ -146,3 +146,6 @@ class SceneDescription:
     meshes: tuple[MeshDesc, ...]
     emitters: tuple[EmitterDesc, ...]  # non-area emitters (area ones live on meshes)
     integrator: IntegratorDesc
+    # Key path -> element id, for scenes imported from Mitsuba XML (jaxrt.scene.parameters
+    # names their parameters by these ids).
+    ids: dict[str, str] = dataclasses.field(default_factory=dict)

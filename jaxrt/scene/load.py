@@ -17,6 +17,7 @@ parser are in :mod:`jaxrt.scene.fields`, the ``transform`` syntax in
 from __future__ import annotations
 
 import copy
+import dataclasses
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -122,16 +123,17 @@ def _load_mitsuba(path: Path, base_dir, overrides) -> SceneDescription:
 
     params = {k[1:]: v for k, v in (overrides or {}).items() if str(k).startswith("$")}
     rest = {k: v for k, v in (overrides or {}).items() if not str(k).startswith("$")}
-    raw, lines = mitsuba_to_mapping(path, params)
+    raw, lines, ids = mitsuba_to_mapping(path, params)
     base = Path(base_dir) if base_dir is not None else path.resolve().parent
     ctx = _Ctx(str(path), base.resolve())
     try:
-        return _load_mapping(ctx, raw, str(path.resolve()), rest)
+        desc = _load_mapping(ctx, raw, str(path.resolve()), rest)
     except SceneError as e:
         line = locate(lines, e.key)
         if line is None or e.file != str(path):
             raise
         raise SceneError(e.message, file=e.file, key=f"line {line} ({e.key})") from None
+    return dataclasses.replace(desc, ids=ids)
 
 
 def _load_mapping(ctx: _Ctx, raw: Any, abs_file: str, overrides) -> SceneDescription:

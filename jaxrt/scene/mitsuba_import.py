@@ -52,6 +52,7 @@ class _Converter:
     def __init__(self, file: str):
         self.file = file
         self.lines: dict[str, int] = {}
+        self.ids: dict[str, str] = {}  # key path of the converted mapping -> XML id
         self.materials: dict[str, Any] = {}
         self.material_of: dict[int, str] = {}  # id(PluginObject) -> material name
 
@@ -253,6 +254,8 @@ class _Converter:
             name += "_"
         self.materials[name] = self.bsdf(obj)
         self.lines[f"materials.{name}"] = obj.line
+        if obj.id:
+            self.ids[f"materials.{name}"] = obj.id
         self.material_of[id(obj)] = name
         return name
 
@@ -264,6 +267,8 @@ class _Converter:
         if obj.type not in SHAPE_TYPES:
             raise self.unsupported(obj, SHAPE_TYPES)
         out: dict[str, Any] = {"name": obj.id or f"{obj.type}_{index}"}
+        if obj.id:
+            self.ids[key] = obj.id
         if obj.type in ("obj", "ply"):
             out["type"] = "mesh"
             filename = self.take(obj, "filename", ("string",), None, used)
@@ -330,6 +335,8 @@ class _Converter:
             self.finish(em, eused)
             out["emitter"] = {"type": "area", "radiance": radiance}
             self.lines[f"{key}.emitter"] = em.line
+            if em.id:
+                self.ids[f"{key}.emitter"] = em.id
         self.finish(obj, used, ("bsdf", "emitter"))
         self.lines[key] = obj.line
         return out
@@ -350,6 +357,8 @@ class _Converter:
         used: set[str] = set()
         key = f"emitters[{index}]"
         self.lines[key] = obj.line
+        if obj.id:
+            self.ids[key] = obj.id
         raw = self.take(obj, "to_world", ("transform",), None, used)
         m = self.matrix(raw, obj.props["to_world"].line) if raw is not None else np.eye(4)
 
@@ -539,7 +548,9 @@ class _Converter:
         return out
 
 
-def mitsuba_to_mapping(path: str | Path, params: dict[str, Any] | None = None) -> tuple[dict, dict[str, int]]:
+def mitsuba_to_mapping(
+    path: str | Path, params: dict[str, Any] | None = None
+) -> tuple[dict, dict[str, int], dict[str, str]]:
     """Convert a Mitsuba 3 XML scene to a jaxrt scene mapping.
 
     **Arguments:**
@@ -547,8 +558,10 @@ def mitsuba_to_mapping(path: str | Path, params: dict[str, Any] | None = None) -
     - `path`: the ``.xml`` file.
     - `params`: values for the file's ``$name`` parameters (override its ``<default>``s).
 
-    **Returns:** ``(mapping, lines)``: the scene in jaxrt's format (paths still
-    relative to the XML file's folder) and the XML line of each key path it produced.
+    **Returns:** ``(mapping, lines, ids)``: the scene in jaxrt's format (paths still
+    relative to the XML file's folder), the XML line of each key path it produced,
+    and the XML ``id`` of each emitter, shape, shape's area emitter and BSDF that
+    has one, by key path (``{"emitters[0]": "bulb"}``).
 
     **Raises:** :class:`~jaxrt.errors.SceneError` with ``line N`` for anything outside
     the supported subset or malformed.
@@ -585,7 +598,7 @@ def mitsuba_to_mapping(path: str | Path, params: dict[str, Any] | None = None) -
     out["materials"] = conv.materials
     out["shapes"] = shapes
     out["emitters"] = emitters
-    return out, conv.lines
+    return out, conv.lines, conv.ids
 
 
 def locate(lines: dict[str, int], key: str | None) -> int | None:

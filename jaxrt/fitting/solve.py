@@ -1,0 +1,226 @@
+"""Fit scene parameters to a target image with an optimistix solver, step by step.
+
+The solver's ``init`` / ``step`` / ``terminate`` are each jitted once and driven from
+Python, so every step is recorded (loss, parameters, gradient norm, spp, seconds),
+the results folder is written as the fit goes, a progress bar runs, and Ctrl-C
+stops after the current step with the best parameters so far.
+
+Least-squares solvers (Levenberg-Marquardt, Gauss-Newton, dogleg) see a deterministic
+objective: one key for the whole solve.  When one converges at ``spp`` samples per
+pixel, the sample count is multiplied by four (up to ``spp_max``) and the solve goes
+on from where it stopped, on the same program (the count is an argument).  BFGS does
+the same.  Adam (``optimistix.OptaxMinimiser`` over optax) draws new, independent
+keys for the value and the gradient at every step and runs ``max_steps`` steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import optimistix as optx
+
+from jaxrt.fitting.config import LEAST_SQUARES_SOLVERS, FitConfig, load_fit_config
+from jaxrt.fitting.objective import Objective
+from jaxrt.sampling.rng import base_key
+
+__all__ = ["FitResult", "fit", "run_fit"]
+
+
+@dataclasses.dataclass
+class FitResult:
+    """The outcome of a fit.
+
+    - `parameters`: name -> final value (numpy, natural units); `loss`: its loss.
+    - `best_parameters`, `best_loss`: the best step's (the final one for the
+      least-squares solvers, which only accept steps that lower the loss).
+    - `history`: one dict per step: ``step``, ``loss``, ``gradient_norm`` (of the loss
+      in the solver's coordinates), ``spp``, ``seconds`` (since the start),
+      ``parameters`` (name -> list).
+    - `steps`, `seconds` (wall time, compilation included), `first_step_seconds`
+      (the first step, which compiles the programs), `converged`, `interrupted`.
+    - `out`: the results folder, if one was written.
+    """
+
+    parameters: dict[str, np.ndarray]
+    loss: float
+    best_parameters: dict[str, np.ndarray]
+    best_loss: float
+    history: list[dict]
+    steps: int
+    seconds: float
+    first_step_seconds: float
+    converged: bool
+    interrupted: bool
+    out: Path | None = None
+
+
+class _RecordNormState(NamedTuple):
+    norm: jax.Array
+
+
+def _record_gradient_norm() -> optax.GradientTransformation:
+    """An optax stage that passes updates through and keeps their global norm in its
+    state, so the driver can log the gradient norm of a first-order solver."""
+    return optax.GradientTransformation(
+        lambda params: _RecordNormState(jnp.zeros((), jnp.float32)),
+        lambda updates, state, params=None: (updates, _RecordNormState(optax.global_norm(updates))),
+    )
+
+
+def _solver(cfg: FitConfig):
+    rtol, atol = cfg.rtol, cfg.atol
+    if cfg.solver == "levenberg-marquardt":
+        return optx.LevenbergMarquardt(rtol=rtol, atol=atol)
+    if cfg.solver == "gauss-newton":
+        return optx.GaussNewton(rtol=rtol, atol=atol)
+    if cfg.solver == "dogleg":
+        return optx.Dogleg(rtol=rtol, atol=atol)
+    if cfg.solver == "bfgs":
+        return optx.BFGS(rtol=rtol, atol=atol)
+    # Adam's steps never settle under fresh noise: it runs max_steps (no Cauchy stop).
+    return optx.OptaxMinimiser(optax.chain(_record_gradient_norm(), optax.adam(cfg.learning_rate)), rtol=0.0, atol=0.0)
+
+
+def _diagnostics(state, least_squares: bool):
+    """(loss at the accepted point, gradient norm) from a solver state."""
+    if least_squares:
+        r = state.f_info.residual
+        jac = state.f_info.jac.as_matrix()
+        return jnp.sum(r * r), jnp.linalg.norm(2.0 * jac.T @ r)
+    if hasattr(state, "opt_state"):  # OptaxMinimiser: the loss before its update
+        return state.f, state.opt_state[0].norm
+    return state.f_info.f, jnp.linalg.norm(state.f_info.grad)
+
+
+def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: Objective | None = None) -> FitResult:
+    """Fit `cfg` (a loaded :class:`~jaxrt.fitting.config.FitConfig`).  `on_step(result)`
+    is called after every step with the result so far (the results folder is
+    written through it).  Ctrl-C ends the fit after the current step."""
+    from tqdm import tqdm
+
+    obj = objective or Objective(cfg)
+    coords = obj.coords
+    least_squares = cfg.solver in LEAST_SQUARES_SOLVERS
+    solver = _solver(cfg)
+    scene = cfg.scene.scene
+    key = base_key(cfg.seed)
+
+    def args_at(step: int, spp: int):
+        if obj.decorrelated:
+            return obj.args(scene, jax.random.fold_in(key, 2 * step), jax.random.fold_in(key, 2 * step + 1), spp)
+        return obj.args(scene, key, key, spp)
+
+    if least_squares:
+        def fn(z, a):
+            return obj.residual(z, a), None
+    else:
+        def fn(z, a):
+            return obj.loss(z, a), None
+
+    z = jnp.asarray(coords.from_values({f.parameter.name: f.init for f in cfg.parameters}))
+    spp = cfg.spp
+    args = args_at(0, spp)
+    f_struct, aux_struct = jax.eval_shape(fn, z, args)
+    options: dict[str, Any] = {"jac": "fwd"} if least_squares else {}
+    tags: frozenset = frozenset()
+    init = eqx.filter_jit(lambda y, a: solver.init(fn, y, a, options, f_struct, aux_struct, tags))
+    step_fn = eqx.filter_jit(lambda y, a, s: solver.step(fn, y, a, options, s, tags)[:2])
+    terminate = eqx.filter_jit(lambda y, a, s: solver.terminate(fn, y, a, options, s, tags)[0])
+    diagnostics = eqx.filter_jit(lambda s: _diagnostics(s, least_squares))
+
+    def values(zz) -> dict[str, np.ndarray]:
+        return {n: np.asarray(v, np.float64) for n, v in coords.to_values(jnp.asarray(zz)).items()}
+
+    start = time.perf_counter()
+    history: list[dict] = []
+    state = init(z, args)
+    best = (np.inf, values(z))
+    converged = interrupted = False
+    first_step_seconds = 0.0
+    result = None
+    bar = tqdm(total=cfg.max_steps, desc="fit", unit="step", disable=not progress, leave=False)
+    try:
+        for step in range(cfg.max_steps):
+            if obj.decorrelated:
+                args = args_at(step, spp)
+            t0 = time.perf_counter()
+            z_before = z
+            z, state = step_fn(z, args, state)
+            loss, grad_norm = (float(x) for x in diagnostics(state))
+            if step == 0:
+                first_step_seconds = time.perf_counter() - t0
+            # Adam's state holds the loss before its update; the others' at the new point.
+            at = z_before if hasattr(state, "opt_state") else z
+            current = values(at)
+            if loss < best[0] or least_squares:
+                best = (loss, current)
+            history.append({
+                "step": step + 1, "loss": loss, "gradient_norm": grad_norm, "spp": spp,
+                "seconds": time.perf_counter() - start,
+                "parameters": {n: v.tolist() for n, v in current.items()},
+            })
+            bar.update(1)
+            bar.set_postfix(loss=f"{loss:.4g}", spp=spp)
+            result = _result(values(z), loss, best, history, start, first_step_seconds, converged, interrupted)
+            if on_step is not None:
+                on_step(result)
+            if bool(terminate(z, args, state)):
+                if spp >= cfg.spp_max:
+                    converged = True
+                    break
+                spp = min(4 * spp, cfg.spp_max)
+                args = args_at(step + 1, spp)
+                state = init(z, args)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    final_loss = history[-1]["loss"] if history else float("nan")
+    return _result(values(z), final_loss, best, history, start, first_step_seconds, converged, interrupted)
+
+
+def _result(params, loss, best, history, start, first_step_seconds, converged, interrupted) -> FitResult:
+    return FitResult(
+        parameters=params, loss=loss, best_parameters=best[1], best_loss=float(best[0]), history=list(history),
+        steps=len(history), seconds=time.perf_counter() - start, first_step_seconds=first_step_seconds,
+        converged=converged, interrupted=interrupted,
+    )
+
+
+def fit(
+    source: str | Path | Mapping | FitConfig,
+    overrides: Iterable = (),
+    out: str | Path | None = None,
+    *,
+    progress: bool = True,
+    write: bool = True,
+) -> FitResult:
+    """Fit a scene's parameters to a target image: ``jaxrt fit`` from Python.
+
+    **Arguments:** `source`: a fit config file, a mapping of the same keys, or a
+    loaded :class:`~jaxrt.fitting.config.FitConfig`; `overrides`: ``key=value`` strings;
+    `out`: the results folder (default ``results/fit-NAME-<time>/``); `progress`: a
+    progress bar on stderr; `write`: write the results folder.
+
+    **Returns:** a :class:`FitResult`.  Bad input raises
+    :class:`~jaxrt.errors.JaxrtInputError` naming the file and key.
+    """
+    from jaxrt.fitting.report import Report
+
+    cfg = source if isinstance(source, FitConfig) else load_fit_config(source, overrides)
+    obj = Objective(cfg)
+    report = Report(cfg, obj, out) if write else None
+    result = run_fit(cfg, progress=progress, objective=obj, on_step=report.write_history if report else None)
+    if report is not None:
+        report.finish(result)
+        result.out = report.out
+    return result
