@@ -29,7 +29,7 @@ from jaxrt.scene.types import CompiledScene
 #: Top-level keys of a fit config.
 FIT_KEYS = (
     "name", "description", "scene", "target", "parameters", "solver", "spp", "spp_max", "max_steps",
-    "seed", "loss", "mask", "downscale", "learning_rate", "rtol", "atol",
+    "seed", "loss", "mask", "downscale", "learning_rate", "rtol", "atol", "jacobian_samples",
 )
 SOLVERS = ("levenberg-marquardt", "gauss-newton", "dogleg", "bfgs", "adam")
 LEAST_SQUARES_SOLVERS = ("levenberg-marquardt", "gauss-newton", "dogleg")
@@ -68,6 +68,7 @@ class FitConfig:
     seed: int
     loss: str
     learning_rate: float
+    jacobian_samples: str  # "independent" or "shared" (jaxrt.fitting.objective)
     rtol: float
     atol: float
     downscale: int
@@ -208,7 +209,13 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise r.error("name", f"expected a name of letters, digits and . _ = + -, got {name!r}")
 
-    solver = r.choice(raw.get("solver", "levenberg-marquardt"), "solver", SOLVERS)
+    solver = r.choice(raw.get("solver", "gauss-newton"), "solver", SOLVERS)
+    default_samples = "independent" if solver in ("gauss-newton", "adam") else "shared"
+    jacobian_samples = r.choice(raw.get("jacobian_samples", default_samples), "jacobian_samples",
+                                ("independent", "shared"))
+    if jacobian_samples == "independent" and solver not in ("gauss-newton", "adam"):
+        raise r.error("jacobian_samples", f"{solver} compares predicted with actual decrease, which needs the "
+                                          "Jacobian of the same samples; use shared, or solver gauss-newton")
     loss = r.choice(raw.get("loss", "l2"), "loss", LOSSES)
     if loss == "l1" and solver in LEAST_SQUARES_SOLVERS:
         raise r.error("loss", f"loss l1 is not a least-squares loss; use solver bfgs or adam, not {solver}")
@@ -288,5 +295,5 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
     return FitConfig(
         name=name, file=file, scene_file=str(scene_file), scene=scene, target=target, weight=weight,
         parameters=tuple(fitted), solver=solver, spp=spp, spp_max=spp_max, max_steps=max_steps, seed=seed,
-        loss=loss, learning_rate=learning_rate, rtol=rtol, atol=atol, downscale=downscale,
+        loss=loss, learning_rate=learning_rate, jacobian_samples=jacobian_samples, rtol=rtol, atol=atol, downscale=downscale,
     )

@@ -16,11 +16,19 @@ linearisation costs one such pass and reverse mode (BFGS, Adam) transposes the s
 without recompiling.
 
 **Random numbers.**  ``key_value`` and ``key_jacobian`` give the passes of the value
-and of the Jacobian.  Least-squares solvers use one key for both and keep it for the
-whole solve (common random numbers: a deterministic objective).  Stochastic
-first-order solvers draw both afresh each step, so the value and the gradient are
-independent estimates: with one shared key the gradient of an L2 loss,
-``2 (I - T) dI``, would multiply two correlated estimates and be biased.
+and of the Jacobian.  With ``jacobian_samples: independent`` they are two keys, so
+the value and the Jacobian are independent estimates.  With one shared key the
+gradient of an L2 loss, ``2 J^T (I - T)``, multiplies two correlated estimates, and
+its zero is biased towards parameters that render with less variance (for a scale
+``s`` of a noisy contribution ``A``, ``s = A.T / |A|^2``: too dark by the share of
+``|A|^2`` that is noise, the attenuation bias of noisy regressors).  Independent
+samples make the Gauss-Newton fixed point ``J'^T (I - T) = 0`` unbiased in
+expectation.  Gauss-Newton and Adam use independent samples by default; the
+trust-region solvers (Levenberg-Marquardt, dogleg) and BFGS's line search compare
+predicted with actual decrease, which needs the Jacobian of the very objective, so
+they share one key (and carry that bias, which falls as 1/spp).  Least-squares
+solvers and BFGS keep their keys for the whole solve (common random numbers: a
+deterministic objective); Adam draws new ones every step.
 """
 
 from __future__ import annotations
@@ -112,7 +120,7 @@ class Objective:
         self.coords = Coordinates.of(cfg)
         self.traces = 0  # how often the render was traced (tests: once per program)
         # Stochastic first-order solvers take the value and the Jacobian from two keys.
-        self.decorrelated = cfg.solver == "adam"
+        self.decorrelated = cfg.jacobian_samples == "independent"
         w = np.repeat(cfg.weight[..., None], 3, axis=-1).reshape(-1)
         w = w / w.sum()
         if cfg.loss != "relative-l2":

@@ -5,8 +5,9 @@ Python, so every step is recorded (loss, parameters, gradient norm, spp, seconds
 the results folder is written as the fit goes, a progress bar runs, and Ctrl-C
 stops after the current step with the best parameters so far.
 
-Least-squares solvers (Levenberg-Marquardt, Gauss-Newton, dogleg) see a deterministic
-objective: one key for the whole solve.  When one converges at ``spp`` samples per
+Least-squares solvers (Gauss-Newton, Levenberg-Marquardt, dogleg) see a deterministic
+objective: fixed keys for the whole solve (:mod:`jaxrt.fitting.objective` says when
+the value and the Jacobian take two).  When one converges at ``spp`` samples per
 pixel, the sample count is multiplied by four (up to ``spp_max``) and the solve goes
 on from where it stopped, on the same program (the count is an argument).  BFGS does
 the same.  Adam (``optimistix.OptaxMinimiser`` over optax) draws new, independent
@@ -115,9 +116,9 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     key = base_key(cfg.seed)
 
     def args_at(step: int, spp: int):
-        if obj.decorrelated:
+        if cfg.solver == "adam":
             return obj.args(scene, jax.random.fold_in(key, 2 * step), jax.random.fold_in(key, 2 * step + 1), spp)
-        return obj.args(scene, key, key, spp)
+        return obj.args(scene, key, jax.random.fold_in(key, 1) if obj.decorrelated else key, spp)
 
     if least_squares:
         def fn(z, a):
@@ -129,20 +130,38 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     z = jnp.asarray(coords.from_values({f.parameter.name: f.init for f in cfg.parameters}))
     spp = cfg.spp
     args = args_at(0, spp)
-    f_struct, aux_struct = jax.eval_shape(fn, z, args)
+    # The residual's (or loss's) shape, without tracing the render once more.
+    m = cfg.target.size
+    f_struct = jax.ShapeDtypeStruct((m,) if least_squares else (), jnp.float32)
+    aux_struct = None
     options: dict[str, Any] = {"jac": "fwd"} if least_squares else {}
     tags: frozenset = frozenset()
     init = eqx.filter_jit(lambda y, a: solver.init(fn, y, a, options, f_struct, aux_struct, tags))
-    step_fn = eqx.filter_jit(lambda y, a, s: solver.step(fn, y, a, options, s, tags)[:2])
-    terminate = eqx.filter_jit(lambda y, a, s: solver.terminate(fn, y, a, options, s, tags)[0])
-    diagnostics = eqx.filter_jit(lambda s: _diagnostics(s, least_squares))
+    # The step's outputs come back placed on the host devices' mesh (the render inside
+    # is sharded over it), and inputs placed otherwise than the last call's compile the
+    # step again; so the iterate and the state go through the host (a few hundred kB)
+    # and every call sees the same uncommitted inputs.
+    place = jax.device_get
+    z = place(z)
+    # The state's static part (jaxprs, solver settings) is taken once, from the first
+    # init, as optimistix's own loop does: a static part that changed identity between
+    # calls would retrace and recompile the step.
+    dynamic, static = eqx.partition(init(z, args), eqx.is_array)
+    dynamic = place(dynamic)
+
+    @eqx.filter_jit
+    def step_fn(y, a, dyn):
+        state = eqx.combine(dyn, static)
+        new_y, new_state, _ = solver.step(fn, y, a, options, state, tags)
+        loss, grad_norm = _diagnostics(new_state, least_squares)
+        done, _ = solver.terminate(fn, new_y, a, options, new_state, tags)
+        return new_y, eqx.partition(new_state, eqx.is_array)[0], loss, grad_norm, done
 
     def values(zz) -> dict[str, np.ndarray]:
         return {n: np.asarray(v, np.float64) for n, v in coords.to_values(jnp.asarray(zz)).items()}
 
     start = time.perf_counter()
     history: list[dict] = []
-    state = init(z, args)
     best = (np.inf, values(z))
     converged = interrupted = False
     first_step_seconds = 0.0
@@ -150,16 +169,16 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     bar = tqdm(total=cfg.max_steps, desc="fit", unit="step", disable=not progress, leave=False)
     try:
         for step in range(cfg.max_steps):
-            if obj.decorrelated:
+            if cfg.solver == "adam":
                 args = args_at(step, spp)
             t0 = time.perf_counter()
             z_before = z
-            z, state = step_fn(z, args, state)
-            loss, grad_norm = (float(x) for x in diagnostics(state))
+            z, dynamic, loss, grad_norm, done = place(step_fn(z, args, dynamic))
+            loss, grad_norm = float(loss), float(grad_norm)
             if step == 0:
                 first_step_seconds = time.perf_counter() - t0
             # Adam's state holds the loss before its update; the others' at the new point.
-            at = z_before if hasattr(state, "opt_state") else z
+            at = z_before if cfg.solver == "adam" else z
             current = values(at)
             if loss < best[0] or least_squares:
                 best = (loss, current)
@@ -173,13 +192,13 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             result = _result(values(z), loss, best, history, start, first_step_seconds, converged, interrupted)
             if on_step is not None:
                 on_step(result)
-            if bool(terminate(z, args, state)):
+            if bool(done):
                 if spp >= cfg.spp_max:
                     converged = True
                     break
                 spp = min(4 * spp, cfg.spp_max)
                 args = args_at(step + 1, spp)
-                state = init(z, args)
+                dynamic = place(eqx.partition(init(z, args), eqx.is_array)[0])
     except KeyboardInterrupt:
         interrupted = True
     finally:

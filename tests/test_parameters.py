@@ -1,0 +1,228 @@
+"""Named scene parameters (jaxrt.scene.parameters): names for YAML and Mitsuba XML
+scenes, values put into the scene pytree under jit, derivatives against central
+differences, and unbiased renders when the host-built tables are stale.
+
+Derivatives: every parameter kind's derivative of a projected image, in forward mode
+(``jax.jacfwd``) and reverse mode (``jax.grad``), against central differences of
+renders at a fixed key, taken in float64 from float32 renders as in
+tests/test_gradients.py.  The scene has no occluder, so no shadow edge moves with a
+light (the derivative holds visibility fixed), and the spot's cone covers the whole
+visible floor, so no pixel crosses its edge.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxrt
+from jaxrt.errors import JaxrtInputError
+from jaxrt.progressive import render_image
+from jaxrt.sampling.rng import base_key
+from jaxrt.scene.parameters import parameter_table, parameters, with_parameters
+
+SCENE = {
+    "camera": {"fov": 50, "look_at": {"origin": [0, 1.5, 2.5], "target": [0, 0, 0], "up": [0, 1, 0]}},
+    "film": {"width": 8, "height": 8, "spp": 1},
+    # NEE only, at depth 2: no contribution depends on a BSDF-sampled direction, so the
+    # estimator at fixed random numbers is smooth in the roughness too (a sampled
+    # direction moves with the roughness, and AD holds it fixed).
+    "integrator": {"type": "path", "max_depth": 2, "rr": "off", "mis": "nee"},
+    "materials": {
+        "floor": {"type": "diffuse", "reflectance": [0.6, 0.5, 0.4]},
+        "metal": {"type": "conductor", "material": "Au", "roughness": 0.3},
+    },
+    "shapes": [
+        {"type": "rectangle", "material": "floor", "transform": [{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 2}]},
+        {"type": "rectangle", "material": "metal",
+         "transform": [{"scale": 0.5}, {"rotate": {"axis": [1, 0, 0], "angle": -60}}, {"translate": [0.6, 0.02, -0.4]}]},
+        {"type": "rectangle", "material": "floor", "emitter": {"type": "area", "radiance": [1.5, 1.2, 1.0]},
+         "transform": [{"scale": 0.3}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [-0.5, 1.6, 0]}]},
+    ],
+    "emitters": [
+        {"type": "point", "position": [0.3, 1.0, 0.4], "intensity": [2.0, 1.8, 1.5]},
+        {"type": "spot", "position": [-0.2, 1.8, 0.3], "direction": [0.1, -1, 0.05], "intensity": [4, 3, 2],
+         "inner_angle": 20, "outer_angle": 75},
+        {"type": "directional", "direction": [0.3, -1, -0.2], "irradiance": [0.5, 0.6, 0.7]},
+        {"type": "constant", "radiance": [0.1, 0.12, 0.15]},
+    ],
+}
+NAMES = [
+    "emitters[0].position", "emitters[0].intensity",
+    "emitters[1].position", "emitters[1].direction", "emitters[1].intensity",
+    "emitters[1].outer_angle", "emitters[1].inner_angle",
+    "emitters[2].direction", "emitters[2].irradiance",
+    "emitters[3].radiance",
+    "shapes[2].emitter.radiance",
+    "materials.floor.reflectance", "materials.metal.roughness",
+]
+SPP = 2
+
+XML = """<scene version="3.0.0">
+  <sensor type="perspective"><float name="fov" value="40"/>
+    <transform name="to_world"><lookat origin="0, 1, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film>
+    <sampler type="independent"><integer name="sample_count" value="4"/></sampler>
+  </sensor>
+  <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf>
+  <shape type="rectangle"><ref id="white"/></shape>
+  <shape type="rectangle" id="light">
+    <transform name="to_world"><translate value="0, 2, 0"/></transform>
+    <emitter type="area" id="lamp"><rgb name="radiance" value="3, 3, 3"/></emitter>
+  </shape>
+  <emitter type="point" id="bulb"><point name="position" value="0, 1, 1"/><rgb name="intensity" value="2, 2, 2"/></emitter>
+  <emitter type="spot" id="spot"><float name="cutoff_angle" value="30"/><rgb name="intensity" value="5, 5, 5"/>
+    <transform name="to_world"><lookat origin="0, 2, 0" target="0, 0, 0" up="0, 0, 1"/></transform></emitter>
+  <emitter type="constant" id="sky"><rgb name="radiance" value="0.1, 0.1, 0.1"/></emitter>
+</scene>
+"""
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return jaxrt.load_scene(SCENE)
+
+
+def test_yaml_scene_names_every_parameter_kind_by_its_key_path(scene):
+    assert list(parameter_table(scene)) == NAMES
+
+
+def test_xml_scene_names_parameters_by_id_and_accepts_mitsuba_traverse_names(tmp_path):
+    path = tmp_path / "scene.xml"
+    path.write_text(XML)
+    table = parameter_table(jaxrt.load_scene(path))
+    names = set(table)
+    assert {"bulb.position", "bulb.intensity", "lamp.radiance", "spot.cutoff_angle", "spot.beam_width",
+            "sky.radiance", "white.reflectance"} <= names
+    aliases = {a: p.name for p in table.values() for a in p.aliases}
+    assert aliases["bulb.intensity.value"] == "bulb.intensity"
+    assert aliases["light.emitter.radiance.value"] == "lamp.radiance"
+    assert aliases["emitters[0].position"] == "bulb.position"
+    cs = jaxrt.load_scene(path)
+    scene = with_parameters(cs, {"light.emitter.radiance.value": [1.0, 2.0, 3.0], "spot.cutoff_angle": 40.0})
+    np.testing.assert_allclose(scene.emitters.area_radiance[-1], [1, 2, 3])
+    np.testing.assert_allclose(scene.emitters.spot_cos_outer[0], math.cos(math.radians(40)), rtol=1e-6)
+
+
+def test_unknown_parameter_name_is_refused_listing_the_scene_names(scene):
+    with pytest.raises(JaxrtInputError, match=r"unknown scene parameter 'emitters\[0\].power'.*emitters\[0\].intensity"):
+        with_parameters(scene, {"emitters[0].power": 1.0})
+
+
+def test_wrong_shape_is_refused_naming_the_parameter(scene):
+    with pytest.raises(JaxrtInputError, match=r"expected shape \(3,\) for emitters\[0\].position"):
+        with_parameters(scene, {"emitters[0].position": [1.0, 2.0]})
+
+
+def test_parameters_round_trip_and_derived_arrays_follow(scene):
+    values = parameters(scene)
+    back = with_parameters(scene, values)
+    for a, b in zip(jax.tree_util.tree_leaves(scene.scene), jax.tree_util.tree_leaves(back)):
+        np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=2e-6, atol=1e-7)
+    np.testing.assert_allclose(values["emitters[1].outer_angle"], 75.0, rtol=1e-6)
+    new = with_parameters(scene, {"emitters[1].outer_angle": 50.0, "emitters[1].direction": [0.0, -2.0, 0.0],
+                                  "emitters[2].direction": [0.0, -3.0, 4.0]})
+    em = new.emitters
+    np.testing.assert_allclose(em.spot_outer[0], math.radians(50), rtol=1e-6)
+    np.testing.assert_allclose(em.spot_cos_outer[0], math.cos(math.radians(50)), rtol=1e-6)
+    np.testing.assert_allclose(em.spot_direction[0], [0, -1, 0], atol=1e-7)
+    np.testing.assert_allclose(em.directional_direction[0], [0, -0.6, 0.8], atol=1e-7)
+    # The light-selection table is host-built and stays as it was.
+    assert new.lights is scene.scene.lights
+
+
+def _flat(values: dict) -> tuple[jax.Array, list]:
+    parts = [(n, np.shape(v)) for n, v in values.items()]
+    return jnp.concatenate([jnp.ravel(jnp.asarray(v, jnp.float32)) for v in values.values()]), parts
+
+
+def _unflat(x, parts) -> dict:
+    out, i = {}, 0
+    for n, shape in parts:
+        size = int(np.prod(shape, dtype=int))
+        out[n] = x[i:i + size].reshape(shape)
+        i += size
+    return out
+
+
+@pytest.fixture(scope="module")
+def derivatives(scene):
+    x0, parts = _flat(parameters(scene))
+    key = base_key(3)
+    weights = jnp.asarray(np.random.default_rng(0).uniform(0.5, 1.5, (8, 8, 3)), jnp.float32)
+
+    def projected(x, s):
+        image = render_image(with_parameters(scene, _unflat(x, parts), s), scene.spec, key, SPP)
+        return jnp.sum(image * weights)
+
+    forward = jax.jit(jax.jacfwd(projected))(x0, scene.scene)
+    reverse = jax.jit(jax.grad(projected))(x0, scene.scene)
+    primal = jax.jit(projected)
+    return x0, parts, forward, reverse, primal
+
+
+def test_forward_and_reverse_mode_agree(derivatives):
+    _, _, forward, reverse, _ = derivatives
+    np.testing.assert_allclose(np.asarray(forward), np.asarray(reverse), rtol=2e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_derivative_matches_central_differences(scene, derivatives, name):
+    x0, parts, forward, _, primal = derivatives
+    start = 0
+    for n, shape in parts:
+        size = int(np.prod(shape, dtype=int))
+        if n == name:
+            break
+        start += size
+    x = np.asarray(x0, np.float64)
+    for i in range(start, start + size):
+        # Steps of 1e-2 of the value's scale: truncation O(h^2) stays below the float32
+        # rounding of the projected sum (~1e-6 relative) divided by h.
+        h = 1e-2 * max(abs(x[i]), 0.1)
+        up, down = x.copy(), x.copy()
+        up[i] += h
+        down[i] -= h
+        fd = (float(primal(jnp.asarray(up, jnp.float32), scene.scene)) - float(primal(jnp.asarray(down, jnp.float32), scene.scene))) / (2 * h)
+        assert float(forward[i]) == pytest.approx(fd, rel=5e-3, abs=2e-4), (name, i - start)
+
+
+def test_changing_values_reuses_the_compiled_program(scene):
+    traces = []
+
+    @jax.jit
+    def mean(values, s):
+        traces.append(1)
+        return jnp.mean(render_image(with_parameters(scene, values, s), scene.spec, base_key(0), 1))
+
+    a = mean({"emitters[0].intensity": jnp.ones(3)}, scene.scene)
+    b = mean({"emitters[0].intensity": 2 * jnp.ones(3)}, scene.scene)
+    assert len(traces) == 1 and float(b) > float(a)
+
+
+def test_stale_light_selection_table_keeps_the_estimate_unbiased():
+    """Two point lights: the table built for intensities (1, 40) selects the second
+    40x as often; the lights are then swapped to (40, 1) without rebuilding it.  The
+    render must still estimate the swapped scene (loaded fresh, with its own table):
+    the image means agree within their standard errors."""
+    base = {**SCENE, "shapes": SCENE["shapes"][:1],
+            "emitters": [{"type": "point", "position": [0.5, 1.0, 0.3], "intensity": 1.0},
+                         {"type": "point", "position": [-0.5, 1.2, -0.2], "intensity": 40.0}]}
+    stale = jaxrt.load_scene(base)
+    swapped = dataclasses.replace(
+        stale, scene=with_parameters(stale, {"emitters[0].intensity": 40.0, "emitters[1].intensity": 1.0}))
+    fresh = jaxrt.load_scene({**base, "emitters": [{**base["emitters"][0], "intensity": 40.0},
+                                                   {**base["emitters"][1], "intensity": 1.0}]})
+    assert float(stale.scene.lights.pmf[1]) > 0.9 and float(fresh.scene.lights.pmf[0]) > 0.9
+    a = jaxrt.render(swapped, spp=256, seed=1, progress=False)
+    b = jaxrt.render(fresh, spp=256, seed=2, progress=False)
+    mean_a, mean_b = a.image.mean(), b.image.mean()
+    se = math.sqrt(a.variance.sum() + b.variance.sum()) / a.image.size
+    assert abs(mean_a - mean_b) < 4 * se, (mean_a, mean_b, se)
+    # The stale table is the worse estimator: its variance is larger.
+    assert a.variance.sum() > b.variance.sum()
