@@ -73,7 +73,7 @@ def _record_gradient_norm() -> optax.GradientTransformation:
     state, so the driver can log the gradient norm of a first-order solver."""
     return optax.GradientTransformation(
         lambda params: _RecordNormState(jnp.zeros((), jnp.float32)),
-        lambda updates, state, params=None: (updates, _RecordNormState(optax.global_norm(updates))),
+        lambda updates, state, params=None: (updates, _RecordNormState(optax.tree.norm(updates))),
     )
 
 

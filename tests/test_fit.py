@@ -1,0 +1,181 @@
+"""jaxrt.fit and ``jaxrt fit``: recovery of known parameters, the step program traced
+once, Adam's decorrelated keys, Ctrl-C, the results folder, and bad configs refused
+in one line before anything renders."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxrt
+from jaxrt.errors import JaxrtInputError
+from jaxrt.fitting import load_fit_config
+from jaxrt.fitting.objective import Coordinates, Objective
+from jaxrt.fitting.solve import run_fit
+from jaxrt.image_io import write_image
+
+SCENE = {
+    "camera": {"fov": 45, "look_at": {"origin": [0, 1, 3.2], "target": [0, 0.9, 0], "up": [0, 1, 0]}},
+    "film": {"width": 16, "height": 16, "spp": 4},
+    "integrator": {"type": "path", "max_depth": 3, "rr": "off"},
+    "materials": {"white": {"type": "diffuse", "reflectance": 0.7}, "red": {"type": "diffuse", "reflectance": [0.7, 0.1, 0.1]}},
+    "shapes": [
+        {"type": "rectangle", "material": "white", "transform": [{"rotate": {"axis": [1, 0, 0], "angle": -90}}, {"scale": 1.5}]},
+        {"type": "rectangle", "material": "red", "transform": [{"scale": 1.5}, {"translate": [0, 1.5, -1.5]}]},
+    ],
+    "emitters": [{"type": "point", "position": [0.3, 1.4, 0.2], "intensity": [2.0, 1.5, 1.0]}],
+}
+TRUE = {"emitters[0].position": [0.3, 1.4, 0.2], "emitters[0].intensity": [2.0, 1.5, 1.0]}
+
+
+@pytest.fixture(scope="module")
+def problem(tmp_path_factory):
+    import yaml
+
+    folder = tmp_path_factory.mktemp("fit")
+    (folder / "scene.yaml").write_text(yaml.safe_dump(SCENE))
+    target = jaxrt.render(jaxrt.load_scene(SCENE, spp=256), seed=99, progress=False)
+    write_image(folder / "target.exr", target.image)
+    config = {
+        "scene": str(folder / "scene.yaml"), "target": str(folder / "target.exr"),
+        "parameters": {"emitters[0].intensity": {"init": [5, 3.75, 2.5]},
+                       "emitters[0].position": {"init": [0.1, 1.2, 0.4]}},
+        "spp": 4, "spp_max": 64, "max_steps": 60,
+    }
+    return folder, config
+
+
+@pytest.fixture(scope="module")
+def fitted(problem, tmp_path_factory):
+    """One Gauss-Newton fit, written to a results folder, with the render's trace
+    count after every step."""
+    folder, config = problem
+    cfg = load_fit_config(config)
+    obj = Objective(cfg)
+    traces = []
+    result = run_fit(cfg, progress=False, objective=obj, on_step=lambda r: traces.append(obj.traces))
+    out = tmp_path_factory.mktemp("out")
+    written = jaxrt.fit(config, ["max_steps=3"], out=out, progress=False)
+    return cfg, result, traces, written
+
+
+def test_gauss_newton_recovers_point_light_position_and_intensity(fitted):
+    _, result, _, _ = fitted
+    assert result.converged and not result.interrupted
+    got = result.best_parameters
+    rel = np.abs(got["emitters[0].intensity"] - TRUE["emitters[0].intensity"]) / TRUE["emitters[0].intensity"]
+    assert rel.max() < 0.02, got
+    # Within 0.5 % of the scene's size (the floor's diagonal, 3 sqrt(2)).
+    assert np.linalg.norm(got["emitters[0].position"] - TRUE["emitters[0].position"]) < 0.005 * 3 * np.sqrt(2), got
+    spps = [h["spp"] for h in result.history]
+    assert spps[0] == 4 and spps[-1] == 64 and spps == sorted(spps)
+    losses = [h["loss"] for h in result.history if h["spp"] == 4]
+    assert losses == sorted(losses, reverse=True)  # Gauss-Newton's accepted points only improve here
+
+
+def test_the_render_is_traced_for_the_first_step_only(fitted):
+    _, result, traces, _ = fitted
+    assert traces[0] > 0 and set(traces) == {traces[0]}, traces
+    assert result.steps > 5
+
+
+def test_fit_writes_history_images_and_plots(fitted):
+    _, _, _, written = fitted
+    summary = json.loads((written.out / "fit.json").read_text())
+    assert summary["steps"] == 3 and len(summary["history"]) == 3
+    assert set(summary["history"][0]) == {"step", "loss", "gradient_norm", "spp", "seconds", "parameters"}
+    assert set(summary["parameters"]) == set(TRUE)
+    for name in ("target", "initial", "final"):
+        assert (written.out / f"{name}.exr").is_file() and (written.out / f"{name}.png").is_file()
+    for name in ("difference.exr", "difference.png", "loss.png", "parameters.png"):
+        assert (written.out / name).is_file()
+
+
+def test_adam_uses_fresh_independent_keys_and_ctrl_c_keeps_the_best(problem):
+    _, config = problem
+    cfg = load_fit_config({**config, "solver": "adam", "spp": 2, "learning_rate": 0.08,
+                           "parameters": {"emitters[0].intensity": {"init": [5, 3.75, 2.5]}}})
+    obj = Objective(cfg)
+    assert obj.decorrelated
+    seen = []
+
+    def stop_at_40(result):
+        seen.append(result.history[-1]["loss"])
+        if result.steps == 40:
+            raise KeyboardInterrupt
+
+    result = run_fit(cfg, progress=False, objective=obj, on_step=stop_at_40)
+    assert result.interrupted and result.steps == 40
+    assert result.best_loss == min(seen)
+    # From 2.5x too bright, 40 steps at rate 0.08 in log space come within 10 %.
+    ratio = result.best_parameters["emitters[0].intensity"] / np.asarray(TRUE["emitters[0].intensity"])
+    assert np.all(np.abs(ratio - 1) < 0.1), ratio
+
+
+def test_coordinates_map_every_real_to_a_value_inside_the_bounds():
+    c = Coordinates(("a", "b", "c", "d"), ((), (), (), ()), np.array([0.0, 1.0, -np.inf, -np.inf]),
+                    np.array([np.inf, 3.0, 2.0, np.inf]))
+    x = {"a": 0.5, "b": 2.5, "c": -4.0, "d": 7.0}
+    z = c.from_values(x)
+    back = c.to_values(jnp.asarray(z))
+    for k, v in x.items():
+        assert float(back[k]) == pytest.approx(v, rel=1e-5)
+    far = c.to_values(jnp.asarray([-30.0, 30.0, 30.0, -30.0]))
+    assert float(far["a"]) >= 0 and 1 <= float(far["b"]) <= 3 and float(far["c"]) <= 2
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"parameters": {"emitters[0].power": {"init": 1}}}, r"parameters.emitters\[0\].power: unknown scene parameter .* this scene has: emitters\[0\].position, emitters\[0\].intensity"),
+        ({"parameters": {"emitters[0].intensity": {"init": [1, 2]}}}, r"parameters.emitters\[0\].intensity.init: expected shape \(3,\)"),
+        ({"parameters": {"emitters[0].intensity": {"init": -1}}}, r"init: emitters\[0\].intensity must be >= 0"),
+        ({"parameters": {"emitters[0].intensity": {"init": 3, "upper": 2}}}, r"init .* must lie strictly inside the bounds"),
+        ({"parameters": {"emitters[0].intensity": {"init": 0}}}, r"must lie strictly inside the bounds \(0.0, inf\)"),
+        ({"parameters": {"emitters[0].intensity": {"lower": 1}}}, r"parameters.emitters\[0\].intensity: missing required key 'init'"),
+        ({"loss": "l1"}, r"loss: loss l1 is not a least-squares loss"),
+        ({"solver": "levenberg-marquardt", "jacobian_samples": "independent"}, r"jacobian_samples: levenberg-marquardt"),
+        ({"solver": "newton"}, r"solver: expected one of"),
+        ({"spp": 0}, r"spp: expected an integer >= 1"),
+        ({"downscale": 3}, r"downscale: the film \(16x16\) is not a whole multiple of 3"),
+        ({"colour": 1}, r"unknown key 'colour'"),
+    ],
+)
+def test_bad_config_is_refused_naming_the_key(problem, change, match):
+    _, config = problem
+    bad = {**config, **change}
+    with pytest.raises(JaxrtInputError, match=match):
+        load_fit_config(bad)
+
+
+def test_target_of_the_wrong_size_or_with_nan_is_refused(problem, tmp_path):
+    _, config = problem
+    write_image(tmp_path / "small.exr", np.zeros((8, 8, 3), np.float32))
+    with pytest.raises(JaxrtInputError, match=r"target: target is 8x8 pixels; expected the scene's film, 16x16"):
+        load_fit_config({**config, "target": str(tmp_path / "small.exr")})
+    nan = np.zeros((16, 16, 3), np.float32)
+    nan[3, 4, 1] = np.nan
+    write_image(tmp_path / "nan.exr", nan)
+    with pytest.raises(JaxrtInputError, match="target has NaN or infinite pixels"):
+        load_fit_config({**config, "target": str(tmp_path / "nan.exr")})
+
+
+def test_cli_refuses_a_bad_parameter_in_one_line_with_exit_2(problem, tmp_path):
+    import yaml
+
+    _, config = problem
+    path = tmp_path / "fit.yaml"
+    path.write_text(yaml.safe_dump(config))
+    run = subprocess.run(
+        [sys.executable, "-m", "jaxrt.cli", "fit", str(path), "parameters.emitters[0].intensity.init=[1,1]"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("jaxrt: error: ") and "expected shape (3,)" in lines[0]
+    assert "Traceback" not in run.stderr
