@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
-import numbers
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -28,6 +26,7 @@ from typing import Any
 
 import yaml
 
+from jaxrt.config_reader import ConfigReader as _Reader
 from jaxrt.errors import JaxrtInputError
 
 #: Top-level keys of an experiment config.
@@ -103,49 +102,6 @@ class ExperimentConfig:
 
 # --------------------------------------------------------------------------------------
 # reading values
-
-
-class _Reader:
-    """Raises errors located in one config file."""
-
-    def __init__(self, file: str | None):
-        self.file = file
-
-    def error(self, key: str, message: str) -> JaxrtInputError:
-        return JaxrtInputError(message, file=self.file or "<experiment config>", key=key or None)
-
-    def int(self, v: Any, key: str, lo: int) -> int:
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
-            raise self.error(key, f"expected an integer >= {lo}, got {v!r}")
-        if v < lo:
-            raise self.error(key, f"expected an integer >= {lo}, got {v}")
-        return int(v)
-
-    def number(self, v: Any, key: str, *, positive: bool = True) -> float:
-        if isinstance(v, str):
-            try:
-                v = float(v)  # PyYAML reads 1e-2 (no dot) as a string
-            except ValueError:
-                pass
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-            raise self.error(key, f"expected a finite number, got {v!r}")
-        if positive and not v > 0:
-            raise self.error(key, f"expected a number > 0, got {v:g}")
-        return float(v)
-
-    def mapping(self, v: Any, key: str, allowed: Iterable[str]) -> Mapping:
-        allowed = tuple(allowed)
-        if not isinstance(v, Mapping):
-            raise self.error(key, f"expected a mapping with keys from {', '.join(allowed)}, got {v!r}")
-        for k in v:
-            if k not in allowed:
-                import difflib
-
-                close = difflib.get_close_matches(str(k), allowed, n=1)
-                hint = f" (did you mean '{close[0]}'?)" if close else ""
-                where = f"{key}.{k}" if key else str(k)
-                raise self.error(where, f"unknown key '{k}'{hint}; allowed keys: {', '.join(allowed)}")
-        return v
 
 
 # --------------------------------------------------------------------------------------
@@ -265,7 +221,7 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
             raw = yaml.safe_load(text)
         except yaml.YAMLError as e:
             raise JaxrtInputError(f"YAML syntax error: {' '.join(str(e).split())}", file=file) from None
-    r = _Reader(file)
+    r = _Reader(file, "<experiment config>")
     if not isinstance(raw, dict):
         raise r.error("", f"an experiment config must be a mapping with keys {', '.join(CONFIG_KEYS)}")
     sweeps = _apply_overrides(r, raw, overrides)

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
-import numbers
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -21,6 +19,7 @@ import numpy as np
 import yaml
 
 from jaxrt.api import load_scene
+from jaxrt.config_reader import ConfigReader as _Reader
 from jaxrt.errors import JaxrtInputError
 from jaxrt.image_io import read_image
 from jaxrt.scene.parameters import Parameter, check_in_range, parameter_table, resolve
@@ -72,46 +71,6 @@ class FitConfig:
     rtol: float
     atol: float
     downscale: int
-
-
-class _Reader:
-    def __init__(self, file: str | None):
-        self.file = file or "<fit config>"
-
-    def error(self, key: str, message: str) -> JaxrtInputError:
-        return JaxrtInputError(message, file=self.file, key=key or None)
-
-    def int(self, v: Any, key: str, lo: int) -> int:
-        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < lo:
-            raise self.error(key, f"expected an integer >= {lo}, got {v!r}")
-        return int(v)
-
-    def number(self, v: Any, key: str, *, positive: bool = False) -> float:
-        if isinstance(v, str):
-            try:
-                v = float(v)  # PyYAML reads 1e-2 (no dot) as a string
-            except ValueError:
-                pass
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-            raise self.error(key, f"expected a finite number, got {v!r}")
-        if positive and not v > 0:
-            raise self.error(key, f"expected a number > 0, got {v:g}")
-        return float(v)
-
-    def mapping(self, v: Any, key: str, allowed: Iterable[str]) -> Mapping:
-        allowed = tuple(allowed)
-        if not isinstance(v, Mapping):
-            raise self.error(key, f"expected a mapping with keys from {', '.join(allowed)}, got {v!r}")
-        for k in v:
-            if k not in allowed:
-                where = f"{key}.{k}" if key else str(k)
-                raise self.error(where, f"unknown key '{k}'; allowed keys: {', '.join(allowed)}")
-        return v
-
-    def choice(self, v: Any, key: str, choices: tuple[str, ...]) -> str:
-        if v not in choices:
-            raise self.error(key, f"expected one of {', '.join(choices)}, got {v!r}")
-        return v
 
 
 def _apply_overrides(r: _Reader, raw: dict, overrides: Iterable) -> None:
@@ -197,7 +156,7 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
             raise JaxrtInputError(f"cannot read the fit config: {e.strerror or e}", file=file) from None
         except yaml.YAMLError as e:
             raise JaxrtInputError(f"YAML syntax error: {' '.join(str(e).split())}", file=file) from None
-    r = _Reader(file)
+    r = _Reader(file, "<fit config>")
     if not isinstance(raw, dict):
         raise r.error("", f"a fit config must be a mapping with keys {', '.join(FIT_KEYS)}")
     _apply_overrides(r, raw, overrides)
@@ -224,9 +183,9 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
     max_steps = r.int(raw.get("max_steps", 100 if solver != "adam" else 400), "max_steps", 1)
     seed = r.int(raw.get("seed", 0), "seed", 0)
     downscale = r.int(raw.get("downscale", 1), "downscale", 1)
-    learning_rate = r.number(raw.get("learning_rate", 0.05), "learning_rate", positive=True)
-    rtol = r.number(raw.get("rtol", 1e-4), "rtol", positive=True)
-    atol = r.number(raw.get("atol", 1e-6), "atol", positive=True)
+    learning_rate = r.number(raw.get("learning_rate", 0.05), "learning_rate")
+    rtol = r.number(raw.get("rtol", 1e-4), "rtol")
+    atol = r.number(raw.get("atol", 1e-6), "atol")
 
     if not isinstance(raw["scene"], str):
         raise r.error("scene", f"expected a scene file path, got {raw['scene']!r}")
@@ -279,8 +238,8 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
             check_in_range(p, init, f"{key}.init")
         except JaxrtInputError as e:
             raise r.error(f"{key}.init", e.message) from None
-        lower = r.number(spec["lower"], f"{key}.lower") if "lower" in spec else p.lower
-        upper = r.number(spec["upper"], f"{key}.upper") if "upper" in spec else p.upper
+        lower = r.number(spec["lower"], f"{key}.lower", positive=False) if "lower" in spec else p.lower
+        upper = r.number(spec["upper"], f"{key}.upper", positive=False) if "upper" in spec else p.upper
         if p.lower is not None and lower is not None and lower < p.lower:
             raise r.error(f"{key}.lower", f"{p.name} cannot go below {p.lower:g} ({p.unit}); got {lower:g}")
         if p.upper is not None and upper is not None and upper > p.upper:

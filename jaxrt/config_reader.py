@@ -1,0 +1,61 @@
+"""Typed values of a config file (experiments, fits), each error naming the file and
+the key path."""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from jaxrt.errors import JaxrtInputError
+
+__all__ = ["ConfigReader"]
+
+
+class ConfigReader:
+    """Reads the values of one config file, raising errors located in it."""
+
+    def __init__(self, file: str | None, label: str = "<config>"):
+        self.file = file
+        self.label = label  # stands for the file when the config is a mapping
+
+    def error(self, key: str, message: str) -> JaxrtInputError:
+        return JaxrtInputError(message, file=self.file or self.label, key=key or None)
+
+    def int(self, v: Any, key: str, lo: int) -> int:
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+            raise self.error(key, f"expected an integer >= {lo}, got {v!r}")
+        if v < lo:
+            raise self.error(key, f"expected an integer >= {lo}, got {v}")
+        return int(v)
+
+    def number(self, v: Any, key: str, *, positive: bool = True) -> float:
+        if isinstance(v, str):
+            try:
+                v = float(v)  # PyYAML reads 1e-2 (no dot) as a string
+            except ValueError:
+                pass
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise self.error(key, f"expected a finite number, got {v!r}")
+        if positive and not v > 0:
+            raise self.error(key, f"expected a number > 0, got {v:g}")
+        return float(v)
+
+    def mapping(self, v: Any, key: str, allowed: Iterable[str]) -> Mapping:
+        allowed = tuple(allowed)
+        if not isinstance(v, Mapping):
+            raise self.error(key, f"expected a mapping with keys from {', '.join(allowed)}, got {v!r}")
+        for k in v:
+            if k not in allowed:
+                close = difflib.get_close_matches(str(k), allowed, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                where = f"{key}.{k}" if key else str(k)
+                raise self.error(where, f"unknown key '{k}'{hint}; allowed keys: {', '.join(allowed)}")
+        return v
+
+    def choice(self, v: Any, key: str, choices: tuple[str, ...]) -> str:
+        if v not in choices:
+            raise self.error(key, f"expected one of {', '.join(choices)}, got {v!r}")
+        return v
