@@ -158,7 +158,13 @@ def _fit(args) -> int:
 
     import jaxrt
 
-    result = jaxrt.fit(args.config, args.overrides, args.out, progress=not args.quiet)
+    try:
+        result = jaxrt.fit(args.config, args.overrides, args.out, progress=not args.quiet)
+    except KeyboardInterrupt:
+        # Outside the solver's steps (loading, or writing the images): fit.json has
+        # every step that finished.
+        print("jaxrt: interrupted", file=sys.stderr)
+        return 130
     for name, value in result.best_parameters.items():
         print(f"{name} = {np.round(np.asarray(value), 6).tolist()}")
     state = "interrupted" if result.interrupted else ("converged" if result.converged else "stopped at max_steps")

@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -50,18 +51,36 @@ def problem(tmp_path_factory):
     return folder, config
 
 
+_LOWERINGS = []
+
+
+def _count_lowerings(event: str, seconds: float, **_) -> None:
+    # Every compile lowers its program first, whether XLA then compiles it or the
+    # persistent cache has it; a retrace or a recompile of the step both count.
+    if event == "/jax/core/compile/jaxpr_to_mlir_module_duration":
+        _LOWERINGS.append(event)
+
+
+jax.monitoring.register_event_duration_secs_listener(_count_lowerings)
+
+
 @pytest.fixture(scope="module")
 def fitted(problem, tmp_path_factory):
     """One Gauss-Newton fit, written to a results folder, with the render's trace
-    count after every step."""
+    count and the number of programs lowered so far after every step."""
     folder, config = problem
     cfg = load_fit_config(config)
     obj = Objective(cfg)
-    traces = []
-    result = run_fit(cfg, progress=False, objective=obj, on_step=lambda r: traces.append(obj.traces))
+    traces, lowered = [], []
+
+    def record(_):
+        traces.append(obj.traces)
+        lowered.append(len(_LOWERINGS))
+
+    result = run_fit(cfg, progress=False, objective=obj, on_step=record)
     out = tmp_path_factory.mktemp("out")
     written = jaxrt.fit(config, ["max_steps=3"], out=out, progress=False)
-    return cfg, result, traces, written
+    return cfg, result, (traces, lowered), written
 
 
 def test_gauss_newton_recovers_point_light_position_and_intensity(fitted):
@@ -78,10 +97,13 @@ def test_gauss_newton_recovers_point_light_position_and_intensity(fitted):
     assert losses == sorted(losses, reverse=True)  # Gauss-Newton's accepted points only improve here
 
 
-def test_the_render_is_traced_for_the_first_step_only(fitted):
-    _, result, traces, _ = fitted
-    assert traces[0] > 0 and set(traces) == {traces[0]}, traces
-    assert result.steps > 5
+def test_the_step_is_traced_and_compiled_for_the_first_step_only(fitted):
+    _, result, (traces, lowered), _ = fitted
+    assert set(traces) == {traces[0]}, traces
+    # Nothing is lowered after the first step: neither a retrace nor a recompile for
+    # new input placements, across the spp changes too.
+    assert set(lowered) == {lowered[0]}, lowered
+    assert result.steps > 5 and len({h["spp"] for h in result.history}) == 3
 
 
 def test_fit_writes_history_images_and_plots(fitted):
@@ -96,25 +118,30 @@ def test_fit_writes_history_images_and_plots(fitted):
         assert (written.out / name).is_file()
 
 
-def test_adam_uses_fresh_independent_keys_and_ctrl_c_keeps_the_best(problem):
+def test_adam_uses_fresh_independent_keys_and_ctrl_c_keeps_the_last_iterate(problem):
     _, config = problem
-    cfg = load_fit_config({**config, "solver": "adam", "spp": 2, "learning_rate": 0.08,
+    cfg = load_fit_config({**config, "solver": "adam", "spp": 2, "learning_rate": 0.08, "max_steps": 200,
                            "parameters": {"emitters[0].intensity": {"init": [5, 3.75, 2.5]}}})
     obj = Objective(cfg)
     assert obj.decorrelated
     seen = []
 
-    def stop_at_40(result):
+    def stop_at_90(result):
         seen.append(result.history[-1]["loss"])
-        if result.steps == 40:
+        if result.steps == 90:
             raise KeyboardInterrupt
 
-    result = run_fit(cfg, progress=False, objective=obj, on_step=stop_at_40)
-    assert result.interrupted and result.steps == 40
-    assert result.best_loss == min(seen)
-    # From 2.5x too bright, 40 steps at rate 0.08 in log space come within 10 %.
+    result = run_fit(cfg, progress=False, objective=obj, on_step=stop_at_90)
+    assert result.interrupted and result.steps == 90
+    # Adam's losses are single noisy draws: the iterate it reports is its last.
+    assert result.best_loss == seen[-1]
+    np.testing.assert_array_equal(result.best_parameters["emitters[0].intensity"],
+                                  result.history[-1]["parameters"]["emitters[0].intensity"])
+    # From 2.5x too bright, at rate 0.08 in log space, Adam overshoots to 0.8x by
+    # step 30 and settles within a few per cent by step 80 (measured: 1.03, 1.007 at
+    # steps 80 and 90).
     ratio = result.best_parameters["emitters[0].intensity"] / np.asarray(TRUE["emitters[0].intensity"])
-    assert np.all(np.abs(ratio - 1) < 0.1), ratio
+    assert np.all(np.abs(ratio - 1) < 0.05), ratio
 
 
 def test_coordinates_map_every_real_to_a_value_inside_the_bounds():
@@ -179,3 +206,28 @@ def test_cli_refuses_a_bad_parameter_in_one_line_with_exit_2(problem, tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("jaxrt: error: ") and "expected shape (3,)" in lines[0]
     assert "Traceback" not in run.stderr
+
+
+def test_black_lights_crossed_cones_and_8_bit_targets_are_refused(problem, tmp_path):
+    import yaml
+
+    _, config = problem
+    scene = {**SCENE, "emitters": [
+        {"type": "point", "position": [0.3, 1.4, 0.2], "intensity": 0.0},
+        {"type": "spot", "position": [0, 2, 0], "direction": [0, -1, 0], "intensity": 3, "inner_angle": 10,
+         "outer_angle": 30},
+    ]}
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scene))
+    base = {**config, "scene": str(tmp_path / "scene.yaml")}
+    with pytest.raises(JaxrtInputError, match=r"emitters\[0\].intensity is black in the scene file"):
+        load_fit_config({**base, "parameters": {"emitters[0].intensity": {"init": 1.0}}})
+    with pytest.raises(JaxrtInputError, match=r"inner angle \(35\) must be below the spot's outer angle \(30\)"):
+        load_fit_config({**base, "parameters": {"emitters[1].inner_angle": {"init": 35}}})
+    with pytest.raises(JaxrtInputError, match=r"must be below the outer angle's init \(20\)"):
+        load_fit_config({**base, "parameters": {"emitters[1].inner_angle": {"init": 25},
+                                                "emitters[1].outer_angle": {"init": 20}}})
+    cfg = load_fit_config({**base, "parameters": {"emitters[1].inner_angle": {"init": 12}}})
+    assert cfg.parameters[0].upper == pytest.approx(30.0, rel=1e-6)
+    write_image(tmp_path / "target.png", np.zeros((16, 16, 3), np.float32))
+    with pytest.raises(JaxrtInputError, match=r"target: expected a linear-radiance image \(.exr or .hdr\), got target.png"):
+        load_fit_config({**config, "target": str(tmp_path / "target.png")})

@@ -226,3 +226,20 @@ def test_stale_light_selection_table_keeps_the_estimate_unbiased():
     assert abs(mean_a - mean_b) < 4 * se, (mean_a, mean_b, se)
     # The stale table is the worse estimator: its variance is larger.
     assert a.variance.sum() > b.variance.sum()
+
+
+def test_area_rows_skip_the_placeholder_of_a_scene_of_analytic_shapes():
+    """A scene of analytic shapes only gets one placeholder triangle at primitive 0."""
+    cs = jaxrt.load_scene({
+        "camera": {"fov": 40, "look_at": {"origin": [0, 0, 4], "target": [0, 0, 0], "up": [0, 1, 0]}},
+        "film": {"width": 4, "height": 4, "spp": 1},
+        "integrator": {"type": "path", "max_depth": 2},
+        "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
+        "shapes": [{"type": "sphere", "material": "m", "analytic": True},
+                   {"type": "sphere", "material": "m", "analytic": True, "center": [2, 0, 0], "radius": 0.5,
+                    "emitter": {"type": "area", "radiance": [1, 2, 3]}}],
+    })
+    assert cs.scene.emitters.area_radiance.shape[0] == 3  # placeholder, sphere, sphere
+    np.testing.assert_allclose(parameters(cs)["shapes[1].emitter.radiance"], [1, 2, 3])
+    scene = with_parameters(cs, {"shapes[1].emitter.radiance": [4.0, 5.0, 6.0]})
+    np.testing.assert_allclose(scene.emitters.area_radiance, [[0, 0, 0], [0, 0, 0], [4, 5, 6]])

@@ -94,7 +94,9 @@ def _apply_overrides(r: _Reader, raw: dict, overrides: Iterable) -> None:
             params = raw.setdefault("parameters", {})
             if not isinstance(params, dict):
                 raise r.error("parameters", "expected a mapping of parameter names")
-            params.setdefault(name, {})[field] = value
+            spec = params.get(name, {})
+            params[name] = dict(spec) if isinstance(spec, Mapping) else {"init": spec}
+            params[name][field] = value
         elif key in FIT_KEYS:
             raw[key] = value
         else:
@@ -117,21 +119,49 @@ def _vector(r: _Reader, v: Any, key: str, shape: tuple[int, ...]) -> np.ndarray:
 
 def _read_target(r: _Reader, path: Path, key: str, height: int, width: int, downscale: int) -> np.ndarray:
     if not path.is_file():
-        raise r.error(key, f"target image does not exist: {path}")
+        raise r.error(key, f"{key} image does not exist: {path}")
+    linear = path.suffix.lower() in (".exr", ".hdr")
+    if key == "target" and not linear:
+        # An 8-bit image is display-encoded and clipped, not radiance.
+        raise r.error(key, f"expected a linear-radiance image (.exr or .hdr), got {path.name}")
     try:
-        image = read_image(path, transfer="linear") if path.suffix.lower() not in (".exr", ".hdr") else read_image(path)
+        image = read_image(path) if linear else read_image(path, transfer="linear")
     except JaxrtInputError as e:
         raise r.error(key, e.message) from None
     image = np.asarray(image, np.float32)
     expected = (height * downscale, width * downscale)
     if image.shape[:2] != expected:
-        raise r.error(key, f"target is {image.shape[1]}x{image.shape[0]} pixels; expected the scene's film, "
+        raise r.error(key, f"{key} is {image.shape[1]}x{image.shape[0]} pixels; expected the scene's film, "
                            f"{expected[1]}x{expected[0]}")
     if not np.all(np.isfinite(image)):
-        raise r.error(key, "target has NaN or infinite pixels")
+        raise r.error(key, f"{key} has NaN or infinite pixels")
     if downscale > 1:
         image = image.reshape(height, downscale, width, downscale, 3).mean(axis=(1, 3))
     return image
+
+
+def _check_spot_cones(r: _Reader, scene: CompiledScene, fitted: list[FitParameter]) -> None:
+    """A spot's inner angle must stay below its outer one: refuse starts that cross,
+    and keep a fitted inner angle below a fixed outer one."""
+    by_name = {f.parameter.name: i for i, f in enumerate(fitted)}
+    for f in list(fitted):
+        name = f.parameter.name
+        if not (name.endswith("inner_angle") or name.endswith("beam_width")):
+            continue
+        outer_name = name.replace("inner_angle", "outer_angle").replace("beam_width", "cutoff_angle")
+        if outer_name in by_name:
+            outer = fitted[by_name[outer_name]].init
+            if not np.all(f.init < outer):
+                raise r.error(f"parameters.{f.key}.init", f"the inner angle ({float(f.init):g}) must be below the "
+                                                          f"outer angle's init ({float(outer):g})")
+        else:
+            table = parameter_table(scene)
+            outer = float(table[outer_name].get(scene.scene))
+            if not np.all(f.init < outer):
+                raise r.error(f"parameters.{f.key}.init", f"the inner angle ({float(f.init):g}) must be below the "
+                                                          f"spot's outer angle ({outer:g})")
+            if f.upper is None or f.upper > outer:
+                fitted[fitted.index(f)] = dataclasses.replace(f, upper=outer)
 
 
 def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> FitConfig:
@@ -250,7 +280,12 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
             raise r.error(f"{key}.init", f"init {init.tolist()} must lie strictly inside the bounds "
                                          f"({lower if lower is not None else '-inf'}, "
                                          f"{upper if upper is not None else 'inf'})")
+        current = np.asarray(p.get(scene.scene), np.float64)
+        if p.emitter and p.positive and not np.any(current > 0):
+            raise r.error(key, f"{p.name} is black in the scene file, so next event estimation never samples it "
+                               "(its selection weight is built from the file); give it a non-zero value there")
         fitted.append(FitParameter(p, str(pname), init, lower, upper))
+    _check_spot_cones(r, scene, fitted)
     return FitConfig(
         name=name, file=file, scene_file=str(scene_file), scene=scene, target=target, weight=weight,
         parameters=tuple(fitted), solver=solver, spp=spp, spp_max=spp_max, max_steps=max_steps, seed=seed,

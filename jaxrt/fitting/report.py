@@ -21,6 +21,17 @@ from jaxrt.sampling.rng import base_key
 __all__ = ["Report"]
 
 
+def _finite(value):
+    """JSON has no NaN or infinity: such values are written as null."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
 class Report:
     def __init__(self, cfg: FitConfig, obj: Objective, out: str | Path | None):
         self.cfg, self.obj = cfg, obj
@@ -45,7 +56,7 @@ class Report:
     def write_history(self, result) -> None:
         path = self.out / "fit.json"
         tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(self._summary(result), indent=1))
+        tmp.write_text(json.dumps(_finite(self._summary(result)), indent=1))
         tmp.replace(path)  # a reader never sees half a file
 
     def finish(self, result) -> None:

@@ -17,6 +17,8 @@ keys for the value and the gradient at every step and runs ``max_steps`` steps.
 from __future__ import annotations
 
 import dataclasses
+import signal
+import threading
 import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -25,6 +27,7 @@ from typing import Any, NamedTuple
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import numpy as np
 import optax
 import optimistix as optx
@@ -41,8 +44,9 @@ class FitResult:
     """The outcome of a fit.
 
     - `parameters`: name -> final value (numpy, natural units); `loss`: its loss.
-    - `best_parameters`, `best_loss`: the best step's (the final one for the
-      least-squares solvers, which only accept steps that lower the loss).
+    - `best_parameters`, `best_loss`: the lowest loss at the last spp for
+      Gauss-Newton and BFGS; the last accepted point for Levenberg-Marquardt and
+      dogleg (they accept only steps that lower the loss); Adam's last iterate.
     - `history`: one dict per step: ``step``, ``loss``, ``gradient_norm`` (of the loss
       in the solver's coordinates), ``spp``, ``seconds`` (since the start),
       ``parameters`` (name -> list).
@@ -82,7 +86,10 @@ def _solver(cfg: FitConfig):
     if cfg.solver == "levenberg-marquardt":
         return optx.LevenbergMarquardt(rtol=rtol, atol=atol)
     if cfg.solver == "gauss-newton":
-        return optx.GaussNewton(rtol=rtol, atol=atol)
+        # The SVD's minimum-norm step: a direction's length, or an intensity against a
+        # reflectance it scales, leaves the Jacobian rank-deficient, and QR would step
+        # arbitrarily far along the null space.
+        return optx.GaussNewton(rtol=rtol, atol=atol, linear_solver=lx.AutoLinearSolver(well_posed=False))
     if cfg.solver == "dogleg":
         return optx.Dogleg(rtol=rtol, atol=atol)
     if cfg.solver == "bfgs":
@@ -167,6 +174,12 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     first_step_seconds = 0.0
     result = None
     bar = tqdm(total=cfg.max_steps, desc="fit", unit="step", disable=not progress, leave=False)
+    # Ctrl-C sets a flag that ends the loop after the step in flight is recorded (a
+    # KeyboardInterrupt raised inside the step would lose it).
+    stop = []
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, lambda *_: stop.append(True))
     try:
         for step in range(cfg.max_steps):
             if cfg.solver == "adam":
@@ -180,7 +193,11 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             # Adam's state holds the loss before its update; the others' at the new point.
             at = z_before if cfg.solver == "adam" else z
             current = values(at)
-            if loss < best[0] or least_squares:
+            if cfg.solver in ("levenberg-marquardt", "dogleg") or cfg.solver == "adam":
+                # Trust regions accept only improving steps; Adam's losses are single
+                # noisy draws, so its newest iterate stands rather than the luckiest.
+                best = (loss, current)
+            elif np.isfinite(loss) and loss < best[0]:
                 best = (loss, current)
             history.append({
                 "step": step + 1, "loss": loss, "gradient_norm": grad_norm, "spp": spp,
@@ -192,19 +209,27 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             result = _result(values(z), loss, best, history, start, first_step_seconds, converged, interrupted)
             if on_step is not None:
                 on_step(result)
+            if stop:
+                interrupted = True
+                break
             if bool(done):
                 if spp >= cfg.spp_max:
                     converged = True
                     break
                 spp = min(4 * spp, cfg.spp_max)
+                best = (np.inf, best[1])  # losses at a new spp are not comparable with the old
                 args = args_at(step + 1, spp)
                 dynamic = place(eqx.partition(init(z, args), eqx.is_array)[0])
     except KeyboardInterrupt:
         interrupted = True
     finally:
         bar.close()
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     final_loss = history[-1]["loss"] if history else float("nan")
-    return _result(values(z), final_loss, best, history, start, first_step_seconds, converged, interrupted)
+    # Adam's last loss was measured before its last update: report that point.
+    final = best[1] if cfg.solver == "adam" and history else values(z)
+    return _result(final, final_loss, best, history, start, first_step_seconds, converged, interrupted)
 
 
 def _result(params, loss, best, history, start, first_step_seconds, converged, interrupted) -> FitResult:

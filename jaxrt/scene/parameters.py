@@ -17,7 +17,7 @@ spot ``position``          (3,)        world units
 spot ``direction``         (3,)        any non-zero length (normalised inside)
 spot ``intensity``         (3,)        W/sr on the axis, >= 0
 spot ``outer_angle``       ()          degrees, (0, 180) (Mitsuba's ``cutoff_angle``)
-spot ``inner_angle``       ()          degrees, [0, outer] (Mitsuba's ``beam_width``)
+spot ``inner_angle``       ()          degrees, below outer (Mitsuba's ``beam_width``)
 projector ``intensity``    (3,)        scale of the slide's radiance, >= 0
 directional ``direction``  (3,)        the way light travels (normalised inside)
 directional ``irradiance`` (3,)        W/m^2, >= 0
@@ -69,6 +69,7 @@ class Parameter:
     - `lower`, `upper`: the range a value must lie in (inclusive; None: unbounded).
     - `positive`: a scale that is never negative (a fit optimises its logarithm).
     - `get(scene)`: the current value; `put(scene, value)`: the scene with that value.
+    - `emitter`: the parameter belongs to a light.
     """
 
     name: str
@@ -80,6 +81,7 @@ class Parameter:
     positive: bool
     get: Callable[[Scene], jax.Array] = dataclasses.field(repr=False, compare=False)
     put: Callable[[Scene, jax.Array], Scene] = dataclasses.field(repr=False, compare=False)
+    emitter: bool = False  # a light's parameter (not a material's)
 
 
 def _emitters(scene: Scene, **fields) -> Scene:
@@ -121,14 +123,18 @@ class _Builder:
             aliases.append(f"{element}.{xml}")
             if traverse_value:
                 aliases.append(f"{element}.{xml}.value")
+            if key.startswith("materials."):
+                # Mitsuba names a two-sided BSDF's parameters through its inner one.
+                aliases += [f"{element}.brdf_0.{xml}"] + ([f"{element}.brdf_0.{xml}.value"] if traverse_value else [])
         if key.endswith(".emitter"):
             shape_id = self.ids.get(key[: -len(".emitter")])
             if shape_id is not None:
                 aliases += [f"{shape_id}.emitter.{name}", f"{shape_id}.emitter.{name}.value"]
         # An XML scene is named by its ids first: that is what its author wrote.
         names = aliases + [canonical] if element is not None else [canonical] + aliases
+        emitter = key.startswith("emitters[") or key.endswith(".emitter")
         self.out.append(Parameter(names[0], tuple(dict.fromkeys(names[1:])), tuple(shape), unit, lower, upper,
-                                  positive, get, put))
+                                  positive, get, put, emitter))
 
 
 def _emitter_parameters(b: _Builder) -> None:
@@ -217,7 +223,9 @@ def _primitive_ranges(compiled: CompiledScene) -> dict[str, tuple[int, int]]:
     meshes = compiled.description.meshes
     order = [m for m in meshes if not m.analytic]
     order += [m for m in meshes if m.analytic and m.disk is None] + [m for m in meshes if m.analytic and m.disk is not None]
-    out, start = {}, 0
+    # A scene of analytic shapes only gets one degenerate placeholder triangle first.
+    start = 1 if order and not any(len(m.faces) for m in order if not m.analytic) else 0
+    out = {}
     for m in order:
         n = 1 if m.analytic else len(m.faces)
         out[m.key] = (start, start + n)
@@ -330,5 +338,3 @@ def check_in_range(p: Parameter, value, key: str) -> None:
         raise JaxrtInputError(f"{p.name} must be <= {p.upper:g} ({p.unit}), got {v.tolist()}", file=None, key=key)
     if p.name.endswith("direction") and not np.linalg.norm(v) > 0:
         raise JaxrtInputError(f"{p.name} must be a non-zero vector", file=None, key=key)
-    if p.unit == "degrees" and p.upper == 180.0 and p.name.endswith("outer_angle") and not v > 0:
-        raise JaxrtInputError(f"{p.name} must be > 0 degrees, got {float(v):g}", file=None, key=key)
