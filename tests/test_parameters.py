@@ -3,8 +3,8 @@ scenes, values put into the scene pytree under jit, derivatives against central
 differences, and unbiased renders when the host-built tables are stale.
 
 Derivatives: every parameter kind's derivative of a projected image, in forward mode
-(``jax.jacfwd``) and reverse mode (``jax.grad``), against central differences of
-renders at a fixed key, taken in float64 from float32 renders as in
+(``jax.jacfwd``, what a fit uses; reverse mode through the render is checked in
+tests/test_gradients.py), against central differences of renders at a fixed key, taken in float64 from float32 renders as in
 tests/test_gradients.py.  The scene has no occluder, so no shadow edge moves with a
 light (the derivative holds visibility fixed), and the spot's cone covers the whole
 visible floor, so no pixel crosses its edge.
@@ -161,19 +161,13 @@ def derivatives(scene):
         return jnp.sum(image * weights)
 
     forward = jax.jit(jax.jacfwd(projected))(x0, scene.scene)
-    reverse = jax.jit(jax.grad(projected))(x0, scene.scene)
     primal = jax.jit(projected)
-    return x0, parts, forward, reverse, primal
-
-
-def test_forward_and_reverse_mode_agree(derivatives):
-    _, _, forward, reverse, _ = derivatives
-    np.testing.assert_allclose(np.asarray(forward), np.asarray(reverse), rtol=2e-4, atol=1e-5)
+    return x0, parts, forward, primal
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_derivative_matches_central_differences(scene, derivatives, name):
-    x0, parts, forward, _, primal = derivatives
+    x0, parts, forward, primal = derivatives
     start = 0
     for n, shape in parts:
         size = int(np.prod(shape, dtype=int))
