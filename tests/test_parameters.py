@@ -186,17 +186,11 @@ def test_derivative_matches_central_differences(scene, derivatives, name):
         assert float(forward[i]) == pytest.approx(fd, rel=5e-3, abs=2e-4), (name, i - start)
 
 
-def test_changing_values_reuses_the_compiled_program(scene):
-    traces = []
-
-    @jax.jit
-    def mean(values, s):
-        traces.append(1)
-        return jnp.mean(render_image(with_parameters(scene, values, s), scene.spec, base_key(0), 1))
-
-    a = mean({"emitters[0].intensity": jnp.ones(3)}, scene.scene)
-    b = mean({"emitters[0].intensity": 2 * jnp.ones(3)}, scene.scene)
-    assert len(traces) == 1 and float(b) > float(a)
+def test_changing_values_reuses_the_compiled_program(scene, derivatives):
+    x0, _, _, primal = derivatives
+    a = primal(x0, scene.scene)
+    b = primal(x0 * 1.5, scene.scene)  # every parameter changed: still the one program
+    assert primal._cache_size() == 1 and float(a) != float(b)
 
 
 def test_stale_light_selection_table_keeps_the_estimate_unbiased():
