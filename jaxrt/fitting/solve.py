@@ -9,8 +9,8 @@ Least-squares solvers (Gauss-Newton, Levenberg-Marquardt, dogleg) see a determin
 objective: fixed keys for the whole solve (:mod:`jaxrt.fitting.objective` says when
 the value and the Jacobian take two).  When one converges at ``spp`` samples per
 pixel, the sample count is multiplied by four (up to ``spp_max``) and the solve goes
-on from where it stopped, on the same program (the count is an argument).  BFGS does
-the same.  Adam (``optimistix.OptaxMinimiser`` over optax) draws new, independent
+on from where it stopped, on the same program (the count is an argument).  BFGS keeps
+its keys too, and climbs the same schedule when ``spp_max`` is set above ``spp``.  Adam (``optimistix.OptaxMinimiser`` over optax) draws new, independent
 keys for the value and the gradient at every step and runs ``max_steps`` steps.
 """
 
