@@ -3,15 +3,37 @@ the key path."""
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import numbers
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from jaxrt.errors import JaxrtInputError
 
-__all__ = ["ConfigReader"]
+__all__ = ["ConfigReader", "read_config_source"]
+
+
+def read_config_source(source: str | Path | Mapping, what: str) -> tuple[str | None, Path, Any]:
+    """``(file, base folder, raw value)`` of a config given as a YAML file (relative
+    paths in it resolve against its folder) or as a mapping (a deep copy; paths resolve
+    against the current directory).  `what` names the config in errors."""
+    if isinstance(source, Mapping):
+        return None, Path.cwd(), copy.deepcopy(dict(source))
+    path = Path(source)
+    file = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise JaxrtInputError(f"cannot read the {what}: {e.strerror or e}", file=file) from None
+    try:
+        return file, path.resolve().parent, yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise JaxrtInputError(f"YAML syntax error: {' '.join(str(e).split())}", file=file) from None
 
 
 class ConfigReader:

@@ -17,7 +17,6 @@ per value (``rr_p=0.1,0.3,0.5``).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import re
 from collections.abc import Iterable, Mapping
@@ -27,6 +26,7 @@ from typing import Any
 import yaml
 
 from jaxrt.config_reader import ConfigReader as _Reader
+from jaxrt.config_reader import read_config_source
 from jaxrt.errors import JaxrtInputError
 
 #: Top-level keys of an experiment config.
@@ -208,19 +208,7 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
 
     **Raises:** :class:`JaxrtInputError` naming the file and the key path.
     """
-    if isinstance(source, Mapping):
-        file, base, raw = None, Path.cwd(), copy.deepcopy(dict(source))
-    else:
-        path = Path(source)
-        file, base = str(path), path.resolve().parent
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as e:
-            raise JaxrtInputError(f"cannot read the experiment config: {e.strerror or e}", file=file) from None
-        try:
-            raw = yaml.safe_load(text)
-        except yaml.YAMLError as e:
-            raise JaxrtInputError(f"YAML syntax error: {' '.join(str(e).split())}", file=file) from None
+    file, base, raw = read_config_source(source, "experiment config")
     r = _Reader(file, "<experiment config>")
     if not isinstance(raw, dict):
         raise r.error("", f"an experiment config must be a mapping with keys {', '.join(CONFIG_KEYS)}")

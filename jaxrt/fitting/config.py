@@ -8,7 +8,6 @@ The format is documented in ``docs/fitting.md``.  Every problem raises a
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import re
 from collections.abc import Iterable, Mapping
@@ -18,10 +17,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from jaxrt.api import load_scene
 from jaxrt.config_reader import ConfigReader as _Reader
+from jaxrt.config_reader import read_config_source
 from jaxrt.errors import JaxrtInputError
 from jaxrt.image_io import read_image
+from jaxrt.scene.compile import compile_scene
+from jaxrt.scene.load import load_description
 from jaxrt.scene.parameters import Parameter, check_in_range, parameter_table, resolve
 from jaxrt.scene.types import CompiledScene
 
@@ -140,7 +141,8 @@ def _read_target(r: _Reader, path: Path, key: str, height: int, width: int, down
     return image
 
 
-def _check_spot_cones(r: _Reader, scene: CompiledScene, fitted: list[FitParameter]) -> None:
+def _check_spot_cones(r: _Reader, scene: CompiledScene, table: dict[str, Parameter],
+                      fitted: list[FitParameter]) -> None:
     """A spot's inner angle must stay below its outer one: refuse starts that cross,
     and keep a fitted inner angle below a fixed outer one."""
     by_name = {f.parameter.name: i for i, f in enumerate(fitted)}
@@ -155,7 +157,6 @@ def _check_spot_cones(r: _Reader, scene: CompiledScene, fitted: list[FitParamete
                 raise r.error(f"parameters.{f.key}.init", f"the inner angle ({float(f.init):g}) must be below the "
                                                           f"outer angle's init ({float(outer):g})")
         else:
-            table = parameter_table(scene)
             outer = float(table[outer_name].get(scene.scene))
             if not np.all(f.init < outer):
                 raise r.error(f"parameters.{f.key}.init", f"the inner angle ({float(f.init):g}) must be below the "
@@ -175,17 +176,7 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
 
     **Raises:** :class:`~jaxrt.errors.JaxrtInputError` naming the file and key.
     """
-    if isinstance(source, Mapping):
-        file, base, raw = None, Path.cwd(), copy.deepcopy(dict(source))
-    else:
-        path = Path(source)
-        file, base = str(path), path.resolve().parent
-        try:
-            raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except OSError as e:
-            raise JaxrtInputError(f"cannot read the fit config: {e.strerror or e}", file=file) from None
-        except yaml.YAMLError as e:
-            raise JaxrtInputError(f"YAML syntax error: {' '.join(str(e).split())}", file=file) from None
+    file, base, raw = read_config_source(source, "fit config")
     r = _Reader(file, "<fit config>")
     if not isinstance(raw, dict):
         raise r.error("", f"a fit config must be a mapping with keys {', '.join(FIT_KEYS)}")
@@ -222,11 +213,13 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
     scene_file = (base / Path(raw["scene"]).expanduser()).resolve()
     if not scene_file.is_file():
         raise r.error("scene", f"scene file does not exist: {scene_file}")
-    probe = load_scene(scene_file)
-    width, height = probe.spec.width, probe.spec.height
+    # One parse and one build: the film is shrunk in the description before compiling.
+    desc = load_description(scene_file)
+    width, height = desc.film.width, desc.film.height
     if width % downscale or height % downscale:
         raise r.error("downscale", f"the film ({width}x{height}) is not a whole multiple of {downscale}")
-    scene = probe if downscale == 1 else load_scene(scene_file, width=width // downscale, height=height // downscale)
+    film = dataclasses.replace(desc.film, width=width // downscale, height=height // downscale)
+    scene = compile_scene(dataclasses.replace(desc, film=film))
     if scene.spec.integrator != "path":
         raise r.error("scene", f"fitting needs the path integrator; the scene's is {scene.spec.integrator!r}")
 
@@ -285,7 +278,7 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
             raise r.error(key, f"{p.name} is black in the scene file, so next event estimation never samples it "
                                "(its selection weight is built from the file); give it a non-zero value there")
         fitted.append(FitParameter(p, str(pname), init, lower, upper))
-    _check_spot_cones(r, scene, fitted)
+    _check_spot_cones(r, scene, table, fitted)
     return FitConfig(
         name=name, file=file, scene_file=str(scene_file), scene=scene, target=target, weight=weight,
         parameters=tuple(fitted), solver=solver, spp=spp, spp_max=spp_max, max_steps=max_steps, seed=seed,

@@ -172,7 +172,6 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     best = (np.inf, values(z))
     converged = interrupted = False
     first_step_seconds = 0.0
-    result = None
     bar = tqdm(total=cfg.max_steps, desc="fit", unit="step", disable=not progress, leave=False)
     # Ctrl-C sets a flag that ends the loop after the step in flight is recorded (a
     # KeyboardInterrupt raised inside the step would lose it).
