@@ -239,3 +239,22 @@ def test_black_lights_crossed_cones_and_8_bit_targets_are_refused(problem, tmp_p
     write_image(tmp_path / "target.png", np.zeros((16, 16, 3), np.float32))
     with pytest.raises(JaxrtInputError, match=r"target: expected a linear-radiance image \(.exr or .hdr\), got target.png"):
         load_fit_config({**config, "target": str(tmp_path / "target.png")})
+
+
+def test_every_bundled_fit_config_loads_with_a_target_of_its_film_size():
+    # The Mitsuba-format configs name parameters as mi.traverse does; each must
+    # resolve to one of the scene's parameters, and every target must match its film.
+    from pathlib import Path
+
+    configs = sorted((Path(__file__).resolve().parents[1] / "configs").glob("fit-*.yaml"))
+    assert len(configs) >= 9
+    canonical = {}
+    for config in configs:
+        cfg = load_fit_config(config)
+        assert cfg.target.shape == (cfg.scene.spec.height, cfg.scene.spec.width, 3), config.name
+        assert np.all(np.isfinite(cfg.target)) and cfg.target.mean() > 0, config.name
+        canonical[config.stem] = sorted(f.parameter.name for f in cfg.parameters)
+    assert canonical["fit-area-mitsuba"] == ["lamp.radiance"]
+    assert canonical["fit-spot-mitsuba"] == ["spot.cutoff_angle", "spot.intensity"]
+    assert canonical["fit-point-mitsuba"] == ["bulb.intensity", "bulb.position"]
+    assert canonical["fit-sky-point-mitsuba"] == ["bulb.intensity", "sky.radiance"]

@@ -1,0 +1,70 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- A Cornell-style box lit by one point light (scenes/fit/box-point.yaml in Mitsuba 3's format), for configs/fit-point-mitsuba.yaml: the values here are the true ones. jaxrt names them bulb.position and bulb.intensity. -->
+<scene version="3.0.0">
+    <default name="spp" value="16"/>
+    <integrator type="path">
+        <integer name="max_depth" value="4"/>
+    </integrator>
+    <sensor type="perspective">
+        <float name="fov" value="39.3077"/>
+        <string name="fov_axis" value="smaller"/>
+        <transform name="to_world">
+            <lookat origin="0, 0, 3.9" target="0, 0, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="96"/>
+            <integer name="height" value="96"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.885809, 0.698859, 0.666422"/></bsdf>
+    <bsdf type="diffuse" id="red"><rgb name="reflectance" value="0.570068, 0.0430135, 0.0443706"/></bsdf>
+    <bsdf type="diffuse" id="green"><rgb name="reflectance" value="0.105421, 0.37798, 0.076425"/></bsdf>
+    <shape type="rectangle" id="floor">
+        <transform name="to_world">
+            <rotate x="1" angle="-90"/>
+            <translate y="-1"/>
+        </transform>
+        <ref id="white"/>
+    </shape>
+    <shape type="rectangle" id="ceiling">
+        <transform name="to_world">
+            <rotate x="1" angle="90"/>
+            <translate y="1"/>
+        </transform>
+        <ref id="white"/>
+    </shape>
+    <shape type="rectangle" id="back">
+        <transform name="to_world">
+            <translate z="-1"/>
+        </transform>
+        <ref id="white"/>
+    </shape>
+    <shape type="rectangle" id="green-wall">
+        <transform name="to_world">
+            <rotate y="1" angle="-90"/>
+            <translate x="1"/>
+        </transform>
+        <ref id="green"/>
+    </shape>
+    <shape type="rectangle" id="red-wall">
+        <transform name="to_world">
+            <rotate y="1" angle="90"/>
+            <translate x="-1"/>
+        </transform>
+        <ref id="red"/>
+    </shape>
+    <shape type="cube" id="box">
+        <transform name="to_world">
+            <scale value="0.3"/>
+            <rotate y="1" angle="-17"/>
+            <translate x="0.335" y="-0.7" z="0.38"/>
+        </transform>
+        <ref id="white"/>
+    </shape>
+    <emitter type="point" id="bulb">
+        <point name="position" x="-0.25" y="0.55" z="0.2"/>
+        <rgb name="intensity" value="1.6, 1.3, 1.0"/>
+    </emitter>
+</scene>
