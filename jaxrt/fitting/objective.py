@@ -46,6 +46,11 @@ from jaxrt.scene.types import Scene
 
 __all__ = ["Args", "Coordinates", "Objective"]
 
+# The render as a nested program: JAX caches its trace, so the solver's init, the
+# value and the Jacobian pass reuse one trace of the path tracer instead of each
+# running its Python again (transformations then work on the cached jaxpr).
+_render = jax.jit(render_image, static_argnums=1)
+
 # relative-l2's denominator T^2 + EPS, as relMSE's (Rousselle et al. 2011).
 RELATIVE_EPS = 1e-2
 
@@ -151,7 +156,7 @@ class Objective:
     def _image(self, z, scene, key, spp):
         self.traces += 1
         cs = self.cfg.scene
-        return render_image(with_parameters(cs, self.coords.to_values(z), scene), cs.spec, key, spp).reshape(-1)
+        return _render(with_parameters(cs, self.coords.to_values(z), scene), cs.spec, key, spp).reshape(-1)
 
     def image(self, z, args: Args) -> jax.Array:
         """The (H, W, 3) image at coordinates `z`, from the value key."""

@@ -48,12 +48,17 @@ def spot_falloff(cos_theta, cos_inner, cos_outer, inner, outer, law) -> jax.Arra
     return jnp.where(inside_inner & inside_outer | (hard & inside_outer), 1.0, jnp.where(inside_outer, f, 0.0))
 
 
+# One compiled program for the host's power estimate: called eagerly, each of the
+# falloff's jnp operations would compile on its own (50 programs, about 1 s).
+_spot_falloff_program = jax.jit(spot_falloff)
+
+
 def spot_power(intensity_luminance: float, inner_deg: float, outer_deg: float, law: str) -> float:
     """Luminous power estimate 2 pi I int_0^pi f(theta) sin(theta) dtheta (host)."""
     theta = np.linspace(0.0, math.radians(outer_deg), 4097)
     c = np.cos(theta)
     f = np.asarray(
-        spot_falloff(
+        _spot_falloff_program(
             jnp.asarray(c, jnp.float32),
             jnp.float32(math.cos(math.radians(inner_deg))),
             jnp.float32(math.cos(math.radians(outer_deg))),
