@@ -12,9 +12,11 @@ loss `dr.mean(dr.square(image - target))`, every positive quantity (intensity,
 radiance, angle) optimised as its logarithm, a position as it is.  Each problem
 runs in a fresh process with an empty HOME, so Dr.Jit's kernel cache starts cold
 as XLA's does.  **jaxrt** runs `jaxrt.fit` on the config as it is (Gauss-Newton,
-4 to 64 spp).
+4 to 64 spp), also in a fresh process, with XLA's persistent compilation cache in an
+empty folder.  Each side then runs a second time in a new process with its cache
+kept ("warm"): a user's second fit of the same scene structure.
 
-Both clocks start before the scene is loaded.  A fit has **converged** at the first
+Both clocks start after the renderer is imported, before the scene is loaded.  A fit has **converged** at the first
 step at which every parameter's error is under 1 %: the worst channel's relative
 error (intensities, radiances), the relative error of an angle, a position's
 distance over the scene's bounding-box diagonal.  "16-spp passes" counts the
@@ -27,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import subprocess
 import sys
@@ -70,11 +71,11 @@ def _max_depth(xml: Path) -> int:
 
 def mitsuba_worker(problem: dict) -> dict:
     """Mitsuba's tutorial loop on one problem (run in its own process)."""
-    t0 = time.perf_counter()
     import drjit as dr
     import mitsuba as mi
 
     mi.set_variant("llvm_ad_rgb")
+    t0 = time.perf_counter()
     scene = mi.load_file(problem["scene"])
     params = mi.traverse(scene)
     target = mi.TensorXf(mi.Bitmap(problem["target"]))
@@ -103,60 +104,65 @@ def mitsuba_worker(problem: dict) -> dict:
         current = {n: np.asarray(params[n], np.float64).reshape(-1).tolist() for n in problem["init"]}
         if it == 0:
             first_seconds = time.perf_counter() - t
-        history.append({"step": it + 1, "seconds": time.perf_counter() - t0, "loss": float(np.asarray(loss).reshape(-1)[0]),
-                        "spp": MITSUBA_SPP, "parameters": current})
+        history.append({"step": it + 1, "seconds": time.perf_counter() - t0,
+                        "loss": float(np.asarray(loss).reshape(-1)[0]), "spp": MITSUBA_SPP, "parameters": current})
         if all(_error(n, current[n], problem["truth"][n], problem["size"]) < TOLERANCE for n in current):
             break
-    return {"history": history, "first_step_seconds": first_seconds, "version": mi.__version__}
-
-
-def run_mitsuba(problem: dict) -> dict:
-    with tempfile.TemporaryDirectory() as home:
-        env = dict(os.environ, HOME=home)
-        proc = subprocess.run([sys.executable, __file__, "--mitsuba-worker"], input=json.dumps(problem),
-                              capture_output=True, text=True, env=env, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"Mitsuba worker failed:\n{proc.stderr[-3000:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return {"history": history, "first_step_seconds": first_seconds, "total": history[-1]["seconds"],
+            "final": history[-1]["parameters"]}
 
 
 # ---------------------------------------------------------------- jaxrt's side
 
 
-def run_jaxrt(config: Path) -> tuple[dict, dict, float]:
-    """(problem for the Mitsuba worker, jaxrt's run, scene size)."""
+def jaxrt_worker(problem: dict) -> dict:
+    """`jaxrt.fit` on one config (run in its own process)."""
     import jaxrt
     from jaxrt.fitting import load_fit_config
+    from jaxrt.xla.compile_cache import enable_compile_cache
 
+    enable_compile_cache(problem["cache"])
     t0 = time.perf_counter()
-    cfg = load_fit_config(config)
+    cfg = load_fit_config(problem["config"])
     result = jaxrt.fit(cfg, progress=False, write=False)
     total = time.perf_counter() - t0
     offset = total - result.seconds  # loading, the objective and the solver's init
     by_key = {f.parameter.name: f.key for f in cfg.parameters}
     history = [{**h, "seconds": h["seconds"] + offset,
                 "parameters": {by_key[n]: v for n, v in h["parameters"].items()}} for h in result.history]
-    truth_scene = jaxrt.load_scene(cfg.scene_file)
-    truth = {f.key: np.asarray(jaxrt.parameters(truth_scene)[f.parameter.name], np.float64).reshape(-1).tolist()
-             for f in cfg.parameters}
-    v = np.asarray(cfg.scene.scene.geometry.vertices, np.float64).reshape(-1, 3)
-    size = float(np.linalg.norm(v.max(0) - v.min(0)))
     final = {by_key[n]: np.asarray(x, np.float64).reshape(-1).tolist() for n, x in result.best_parameters.items()}
-    problem = {
-        "scene": str(Path(cfg.scene_file).resolve()), "target": str((config.parent / _raw_target(config)).resolve()),
-        "max_depth": _max_depth(Path(cfg.scene_file)), "size": size, "truth": truth,
+    return {"history": history, "first_step_seconds": result.first_step_seconds + offset, "total": total,
+            "final": final}
+
+
+def describe(config: Path) -> dict:
+    """The problem both workers get: scene, target, starts, true values, size."""
+    import yaml
+
+    import jaxrt
+    from jaxrt.fitting import load_fit_config
+
+    cfg = load_fit_config(config)
+    truth_scene = jaxrt.load_scene(cfg.scene_file)
+    v = np.asarray(cfg.scene.scene.geometry.vertices, np.float64).reshape(-1, 3)
+    return {
+        "config": str(config), "scene": str(Path(cfg.scene_file).resolve()),
+        "target": str((config.parent / yaml.safe_load(config.read_text())["target"]).resolve()),
+        "max_depth": _max_depth(Path(cfg.scene_file)), "size": float(np.linalg.norm(v.max(0) - v.min(0))),
+        "truth": {f.key: np.asarray(jaxrt.parameters(truth_scene)[f.parameter.name], np.float64).reshape(-1).tolist()
+                  for f in cfg.parameters},
         "init": {f.key: np.asarray(f.init, np.float64).reshape(-1).tolist() if f.init.size > 1 else float(f.init)
                  for f in cfg.parameters},
     }
-    run = {"history": history, "first_step_seconds": result.first_step_seconds + offset, "total": total,
-           "steps": result.steps, "final": final, "converged": result.converged}
-    return problem, run, size
 
 
-def _raw_target(config: Path) -> str:
-    import yaml
-
-    return yaml.safe_load(config.read_text())["target"]
+def run_worker(which: str, problem: dict, home: str) -> dict:
+    env = dict(os.environ, HOME=home)
+    proc = subprocess.run([sys.executable, __file__, "--worker", which], input=json.dumps(problem),
+                          capture_output=True, text=True, env=env, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{which} worker failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def _passes(history: list[dict], upto: int | None) -> float:
@@ -168,44 +174,53 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="", help="only the configs whose name contains this")
     parser.add_argument("--max-steps", type=int, default=400, help="Mitsuba's step limit")
-    parser.add_argument("--mitsuba-worker", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--worker", choices=("jaxrt", "mitsuba"), help=argparse.SUPPRESS)
     parser.add_argument("--json", type=Path, help="also write every run's history here")
     args = parser.parse_args(argv)
-    if args.mitsuba_worker:
-        print(json.dumps(mitsuba_worker(json.loads(sys.stdin.read()))))
+    if args.worker:
+        worker = jaxrt_worker if args.worker == "jaxrt" else mitsuba_worker
+        print(json.dumps(worker(json.loads(sys.stdin.read()))))
         return 0
     configs = [c for c in sorted((ROOT / "configs").glob("fit-*-mitsuba.yaml")) if args.only in c.stem]
     rows, dump = [], {}
     for config in configs:
-        problem, jx, size = run_jaxrt(config)
-        problem["max_steps"] = args.max_steps
-        mi_run = run_mitsuba(problem)
-        dump[config.stem] = {"problem": problem, "jaxrt": jx, "mitsuba": mi_run}
-        truth = problem["truth"]
-        for who, run in (("Mitsuba prb + Adam", mi_run), ("jaxrt Gauss-Newton", jx)):
+        problem = {**describe(config), "max_steps": args.max_steps}
+        with tempfile.TemporaryDirectory() as home:
+            problem["cache"] = str(Path(home) / "xla")
+            runs = {}
+            for cache in ("cold", "warm"):
+                for who in ("mitsuba", "jaxrt"):
+                    runs[who, cache] = run_worker(who, problem, home)
+        dump[config.stem] = {"problem": problem, **{f"{w}-{c}": r for (w, c), r in runs.items()}}
+        for (who, cache), run in runs.items():
             hist = run["history"]
-            k = _first_within(hist, truth, size)
-            last = run.get("final") or hist[-1]["parameters"]
-            errs = ", ".join(f"{n} {100 * _error(n, last[n], truth[n], size):.2f} %" for n in truth)
-            rows.append((config.stem, who, k, hist, run, errs))
-            seconds = f"{hist[k]['seconds']:.1f}" if k is not None else f"not in {len(hist)} steps ({hist[-1]['seconds']:.1f} s)"
-            print(f"{config.stem} {who}: to 1 % {seconds}; final {errs}", file=sys.stderr, flush=True)
-    print("| problem | renderer, method | steps to 1 % | seconds to 1 % | 16-spp passes to 1 % | first step s "
-          "| steps, seconds in all | error at the end |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name, who, k, hist, run, errs in rows:
+            k = _first_within(hist, problem["truth"], problem["size"])
+            errs = ", ".join(f"{n} {100 * _error(n, run['final'][n], problem['truth'][n], problem['size']):.2f} %"
+                             for n in problem["truth"])
+            rows.append((config.stem, who, cache, k, hist, run, errs))
+            to = f"{hist[k]['seconds']:.1f} s" if k is not None else f"not in {len(hist)} steps"
+            print(f"{config.stem} {who} {cache}: to 1 % {to}; at the end {errs}", file=sys.stderr, flush=True)
+    label = {"mitsuba": "Mitsuba prb + Adam", "jaxrt": "jaxrt Gauss-Newton"}
+    print("| problem | renderer, method | caches | steps to 1 % | seconds to 1 % | 16-spp passes to 1 % "
+          "| first step s | steps, seconds in all | error at the end |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, who, cache, k, hist, run, errs in rows:
         to = (f"{k + 1} | {hist[k]['seconds']:.1f} | {_passes(hist, k):.0f}" if k is not None
               else f"not in {len(hist)} | - | -")
-        total = run.get("total", hist[-1]["seconds"])
-        print(f"| {name} | {who} | {to} | {run['first_step_seconds']:.1f} | {len(hist)}, {total:.1f} | {errs} |")
-    print("\n| problem | Mitsuba s to 1 % | jaxrt s to 1 % | jaxrt / Mitsuba |")
-    print("|---|---|---|---|")
-    for i in range(0, len(rows), 2):
-        (name, _, km, hm, _, _), (_, _, kj, hj, _, _) = rows[i], rows[i + 1]
-        sm = hm[km]["seconds"] if km is not None else math.nan
-        sj = hj[kj]["seconds"] if kj is not None else math.nan
-        ratio = f"{sj / sm:.2f}" if km is not None and kj is not None else "-"
-        print(f"| {name} | {sm:.1f} | {sj:.1f} | {ratio} |")
+        print(f"| {name} | {label[who]} | {cache} | {to} | {run['first_step_seconds']:.1f} | "
+              f"{len(hist)}, {run['total']:.1f} | {errs} |")
+    print("\n| problem | caches | Mitsuba s to 1 % | jaxrt s to 1 % | jaxrt / Mitsuba |")
+    print("|---|---|---|---|---|")
+    seconds = {}
+    for name, who, cache, k, hist, _, _ in rows:
+        seconds[name, cache, who] = hist[k]["seconds"] if k is not None else None
+    for (name, cache, who), s in seconds.items():
+        if who != "mitsuba":
+            continue
+        j = seconds[name, cache, "jaxrt"]
+        ratio = f"{j / s:.2f}" if s is not None and j is not None else "-"
+        show = lambda x: "not converged" if x is None else f"{x:.1f}"  # noqa: E731
+        print(f"| {name} | {cache} | {show(s)} | {show(j)} | {ratio} |")
     if args.json:
         args.json.write_text(json.dumps(dump, indent=1))
     return 0
