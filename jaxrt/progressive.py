@@ -133,6 +133,43 @@ def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax
 
     total = jax.lax.fori_loop(0, spp, one, zeros)
     return develop_jax(total, spec.camera, spp).reshape(spec.height, spec.width, 3)
+
+
+def render_image_vjp(scene_of: Callable, x, spec: SceneSpec, key: jax.Array, spp, cotangent: jax.Array):
+    """Reverse mode of :func:`render_image`: the cotangent of `x` for
+    ``render_image(scene_of(x), spec, key, spp)`` at an image cotangent (H, W, 3).
+
+    The adjoint runs one sample pass at a time (each pass recomputed under
+    ``jax.vjp``, its path vertices checkpointed), so memory holds one pass whatever
+    `spp`, and `spp` may be traced, unlike ``jax.grad`` of :func:`render_image`, whose
+    sample loop needs a static count.  `scene_of` maps `x` (any pytree of floats, the
+    fitted values) to the scene; it is re-applied inside every pass.  A splatting
+    film's ratio ``sum w L / sum w`` takes its weight sums from one primal pass over
+    the same samples first.
+    """
+    n = spec.width * spec.height
+    c1, c2 = film_channels(spec.camera)
+    zeros = jnp.zeros((n, c1), jnp.float32)
+
+    def first_moment(xx, sample):
+        total, _, _ = _sample_pass(scene_of(xx), spec, key, sample, zeros, jnp.zeros((n, c2), jnp.float32))
+        return total
+
+    # A box film's estimate is linear in the totals, so its cotangent needs none.
+    total = zeros
+    if spec.camera.filter_method == "splat":
+        total = jax.lax.fori_loop(0, spp, lambda k, t: t + first_moment(x, k), zeros)
+    _, develop_vjp = jax.vjp(lambda t: develop_jax(t, spec.camera, spp), total)
+    (ct_total,) = develop_vjp(jnp.reshape(cotangent, (n, 3)).astype(jnp.float32))
+
+    def one(sample, grad):
+        _, pass_vjp = jax.vjp(lambda xx: first_moment(xx, sample), x)
+        (g,) = pass_vjp(ct_total)
+        return jax.tree_util.tree_map(jnp.add, grad, g)
+
+    return jax.lax.fori_loop(0, spp, one, jax.tree_util.tree_map(jnp.zeros_like, x))
+
+
 _compiled: dict = {}
 
 

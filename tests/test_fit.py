@@ -258,3 +258,49 @@ def test_every_bundled_fit_config_loads_with_a_target_of_its_film_size():
     assert canonical["fit-spot-mitsuba"] == ["spot.cutoff_angle", "spot.intensity"]
     assert canonical["fit-point-mitsuba"] == ["bulb.intensity", "bulb.position"]
     assert canonical["fit-sky-point-mitsuba"] == ["bulb.intensity", "sky.radiance"]
+
+
+@pytest.fixture(scope="module")
+def environment_problem(tmp_path_factory):
+    """A 16 x 8 environment map over a floor, at 8 x 8 pixels."""
+    import yaml
+
+    folder = tmp_path_factory.mktemp("envfit")
+    write_image(folder / "env.exr", np.full((8, 16, 3), 0.8, np.float32))
+    write_image(folder / "target.exr", np.full((8, 8, 3), 0.3, np.float32))
+    scene = {**SCENE, "film": {"width": 8, "height": 8, "spp": 4}, "shapes": SCENE["shapes"][:1],
+             "emitters": [{"type": "envmap", "file": str(folder / "env.exr")}]}
+    (folder / "scene.yaml").write_text(yaml.safe_dump(scene))
+    return {"scene": str(folder / "scene.yaml"), "target": str(folder / "target.exr"), "solver": "adam",
+            "parameters": {"emitters[0].texels": {"init": [0.5, 0.6, 0.7]}}}
+
+
+def test_derivatives_auto_takes_forward_mode_for_few_scalars_and_reverse_for_texels(problem, environment_problem):
+    _, config = problem
+    assert load_fit_config(config).derivatives == "forward"  # Gauss-Newton, 6 scalars
+    assert load_fit_config({**config, "solver": "adam"}).derivatives == "forward"
+    texels = load_fit_config(environment_problem)
+    assert texels.derivatives == "reverse" and texels.parameters[0].init.shape == (8, 16, 3)
+    np.testing.assert_allclose(texels.parameters[0].init[3, 5], [0.5, 0.6, 0.7])
+    assert load_fit_config({**environment_problem, "derivatives": "forward"}).derivatives == "forward"
+    with pytest.raises(JaxrtInputError, match=r"parameters: 384 fitted scalars .* use solver adam or bfgs"):
+        load_fit_config({**environment_problem, "solver": "gauss-newton"})
+    with pytest.raises(JaxrtInputError, match=r"derivatives: gauss-newton needs the Jacobian"):
+        load_fit_config({**config, "derivatives": "reverse"})
+
+
+@pytest.mark.parametrize("samples", ["shared", "independent"])
+def test_reverse_mode_loss_gradient_equals_forward_mode(problem, samples):
+    """Same keys, same loss: the adjoint passes give the gradient the forward-mode
+    Jacobian gives, 2 J_b^T W (I_a - T), keys shared or not."""
+    from jaxrt.sampling.rng import base_key
+
+    _, config = problem
+    grads = []
+    for mode in ("forward", "reverse"):
+        cfg = load_fit_config({**config, "solver": "adam", "derivatives": mode, "jacobian_samples": samples})
+        obj = Objective(cfg)
+        z = jnp.asarray(obj.coords.from_values({f.parameter.name: f.init for f in cfg.parameters}))
+        key_b = base_key(8) if samples == "independent" else base_key(7)
+        grads.append(jax.jit(jax.grad(obj.loss))(z, obj.args(cfg.scene.scene, base_key(7), key_b, 4)))
+    np.testing.assert_allclose(np.asarray(grads[1]), np.asarray(grads[0]), rtol=2e-4, atol=1e-6)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -150,11 +151,13 @@ def _unflat(x, parts) -> dict:
     return out
 
 
-@pytest.fixture(scope="module")
-def derivatives(scene):
-    x0, parts = _flat(parameters(scene))
+def _derivatives_of(scene, names=None):
+    """(x0, parts, forward-mode Jacobian of a projected image, the projected image),
+    over the parameters `names` (default: all)."""
+    values = parameters(scene)
+    x0, parts = _flat({n: values[n] for n in (names or values)})
     key = base_key(3)
-    weights = jnp.asarray(np.random.default_rng(0).uniform(0.5, 1.5, (8, 8, 3)), jnp.float32)
+    weights = jnp.asarray(WEIGHTS)
 
     def projected(x, s):
         image = render_image(with_parameters(scene, _unflat(x, parts), s), scene.spec, key, SPP)
@@ -165,8 +168,7 @@ def derivatives(scene):
     return x0, parts, forward, primal
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_derivative_matches_central_differences(scene, derivatives, name):
+def _check_against_central_differences(scene, derivatives, name):
     x0, parts, forward, primal = derivatives
     start = 0
     for n, shape in parts:
@@ -184,6 +186,118 @@ def test_derivative_matches_central_differences(scene, derivatives, name):
         down[i] -= h
         fd = (float(primal(jnp.asarray(up, jnp.float32), scene.scene)) - float(primal(jnp.asarray(down, jnp.float32), scene.scene))) / (2 * h)
         assert float(forward[i]) == pytest.approx(fd, rel=5e-3, abs=2e-4), (name, i - start)
+
+
+@pytest.fixture(scope="module")
+def derivatives(scene):
+    return _derivatives_of(scene)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_derivative_matches_central_differences(scene, derivatives, name):
+    _check_against_central_differences(scene, derivatives, name)
+
+
+LIGHTS = Path(__file__).resolve().parents[1] / "scenes" / "lights"
+# Profiled and textured lights, a skybox and a rough plastic, NEE only at depth 2 (as
+# SCENE).  The IES light and the projector aim at the floor, inside their profiles.
+SCENE_PROFILED = {
+    **SCENE,
+    "materials": {"coat": {"type": "plastic", "reflectance": [0.5, 0.4, 0.3], "roughness": 0.25}},
+    "shapes": [SCENE["shapes"][0] | {"material": "coat"}],
+    "emitters": [
+        {"type": "point", "position": [0.2, 1.2, 0.1], "intensity": 0.004, "direction": [0, -1, 0],
+         "ies": str(LIGHTS / "ies" / "arnoldusd_bega_50804K3.ies")},
+        {"type": "projector", "position": [0, 1.6, 1.2], "direction": [0, -1, -0.6], "up": [0, 0, -1], "fov": 70,
+         "intensity": 3, "image": str(LIGHTS / "gobo" / "rprsdk_textest.png")},
+        {"type": "skybox", "folder": str(LIGHTS / "cubemap"), "scale": [0.3, 0.25, 0.2]},
+    ],
+}
+NAMES_PROFILED = ["emitters[0].position", "emitters[0].intensity", "emitters[1].intensity", "emitters[2].scale",
+                  "materials.coat.reflectance", "materials.coat.roughness"]
+NAMES_ENVMAP = ["emitters[0].scale", "emitters[0].rotation", "emitters[0].texels"]
+WEIGHTS = np.random.default_rng(0).uniform(0.5, 1.5, (8, 8, 3)).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def profiled():
+    scene = jaxrt.load_scene(SCENE_PROFILED)
+    return scene, _derivatives_of(scene)
+
+
+@pytest.fixture(scope="module")
+def envmap(tmp_path_factory):
+    """A smooth 64 x 32 map under BSDF sampling only: a sampled direction does not move
+    with the map's rotation (NEE's would, in world space, and AD holds it fixed), and
+    texels of 5.6 degrees keep the bilinear lookup's kinks out of the FD steps."""
+    from jaxrt.image_io import write_image
+
+    v, u = np.meshgrid(np.linspace(0, 1, 32), np.linspace(0, 1, 64), indexing="ij")
+    image = np.stack([1 + 0.8 * np.sin(2 * np.pi * u) * np.sin(np.pi * v), 0.7 + 0.3 * np.cos(2 * np.pi * u),
+                      0.5 + 0.4 * v], axis=-1).astype(np.float32)
+    path = tmp_path_factory.mktemp("env") / "smooth.exr"
+    write_image(path, image)
+    scene = jaxrt.load_scene({
+        **SCENE, "integrator": {"type": "path", "max_depth": 2, "rr": "off", "mis": "bsdf"},
+        "shapes": SCENE["shapes"][:1],
+        "emitters": [{"type": "envmap", "file": str(path), "scale": [1.0, 0.9, 0.8],
+                      "transform": [{"rotate": {"axis": [0, 1, 0], "angle": 30}}]}],
+    })
+    return scene, _derivatives_of(scene, NAMES_ENVMAP[:2])
+
+
+def test_profiled_and_environment_scenes_name_their_parameters(profiled, envmap):
+    assert list(parameter_table(profiled[0])) == NAMES_PROFILED
+    assert [n for n in parameter_table(envmap[0]) if n.startswith("emitters")] == NAMES_ENVMAP
+
+
+@pytest.mark.parametrize("name", NAMES_PROFILED[1:])
+def test_profiled_light_skybox_and_plastic_derivatives_match_central_differences(profiled, name):
+    _check_against_central_differences(*profiled, name)
+
+
+@pytest.mark.parametrize("name", NAMES_ENVMAP[:2])
+def test_environment_map_derivatives_match_central_differences(envmap, name):
+    _check_against_central_differences(*envmap, name)
+
+
+def test_reverse_mode_matches_forward_mode_and_texel_central_differences(envmap):
+    """render_image_vjp (adjoint passes, a traced spp) on the map's scale, rotation and
+    2048 x 3 texels: the first two as forward mode has them, the texels that matter
+    most against central differences."""
+    from jaxrt.progressive import render_image_vjp
+
+    scene, (x0, parts, forward, primal) = envmap
+    values = {n: v for n, v in parameters(scene).items()}
+    key = base_key(3)
+
+    @jax.jit
+    def reverse(vals, s, spp):
+        return render_image_vjp(lambda v: with_parameters(scene, v, s), vals, scene.spec, key, spp, jnp.asarray(WEIGHTS))
+
+    grads = reverse(values, scene.scene, jnp.int32(SPP))
+    fwd = _unflat(forward, parts)
+    for name in NAMES_ENVMAP[:2]:
+        np.testing.assert_allclose(np.asarray(grads[name]), np.asarray(fwd[name]), rtol=2e-4, atol=1e-5)
+
+    texels = np.asarray(values["emitters[0].texels"], np.float64)
+
+    @jax.jit
+    def projected(t, s):
+        v = dict(values, **{"emitters[0].texels": t})
+        return jnp.sum(render_image(with_parameters(scene, v, s), scene.spec, key, SPP) * WEIGHTS)
+
+    g = np.asarray(grads["emitters[0].texels"])
+    assert np.count_nonzero(g) > 100  # the floor and the sky see many texels
+    for flat in np.argsort(-np.abs(g).reshape(-1))[:4]:
+        i = np.unravel_index(flat, g.shape)
+        h = 1e-2 * texels[i]
+        up, down = texels.copy(), texels.copy()
+        up[i] += h
+        down[i] -= h
+        fd = (float(projected(jnp.asarray(up, jnp.float32), scene.scene))
+              - float(projected(jnp.asarray(down, jnp.float32), scene.scene))) / (2 * h)
+        assert float(g[i]) == pytest.approx(fd, rel=5e-3, abs=2e-4), i
 
 
 def test_changing_values_reuses_the_compiled_program(scene, derivatives):

@@ -29,11 +29,18 @@ from jaxrt.scene.types import CompiledScene
 #: Top-level keys of a fit config.
 FIT_KEYS = (
     "name", "description", "scene", "target", "parameters", "solver", "spp", "spp_max", "max_steps",
-    "seed", "loss", "mask", "downscale", "learning_rate", "rtol", "atol", "jacobian_samples",
+    "seed", "loss", "mask", "downscale", "learning_rate", "rtol", "atol", "jacobian_samples", "derivatives",
 )
 SOLVERS = ("levenberg-marquardt", "gauss-newton", "dogleg", "bfgs", "adam")
 LEAST_SQUARES_SOLVERS = ("levenberg-marquardt", "gauss-newton", "dogleg")
 LOSSES = ("l2", "relative-l2", "l1")
+DERIVATIVES = ("auto", "forward", "reverse")
+#: Above this many fitted scalars `derivatives: auto` takes reverse mode (first-order
+#: solvers): a forward-mode pass carries one tangent per scalar, an adjoint pass costs
+#: a few renders whatever their number (experiments/results/fitting.md measures both).
+FORWARD_MAX_SCALARS = 16
+#: A least-squares solver's Jacobian has one forward-mode tangent per scalar.
+LEAST_SQUARES_MAX_SCALARS = 64
 _NAME = re.compile(r"[A-Za-z0-9._=+-]+")
 
 
@@ -69,6 +76,7 @@ class FitConfig:
     loss: str
     learning_rate: float
     jacobian_samples: str  # "independent" or "shared" (jaxrt.fitting.objective)
+    derivatives: str  # "forward" or "reverse", resolved from the config's auto
     rtol: float
     atol: float
     downscale: int
@@ -112,8 +120,8 @@ def _vector(r: _Reader, v: Any, key: str, shape: tuple[int, ...]) -> np.ndarray:
     if a.dtype == object or not np.all(np.isfinite(a)):
         raise r.error(key, f"expected finite numbers, got {v!r}")
     if a.shape != shape:
-        if a.shape == () and shape == (3,):
-            return np.full(3, float(a))
+        if a.shape in ((), (3,)) and shape[-1:] == (3,):
+            return np.broadcast_to(a, shape).copy()  # a grey or one colour for every texel
         raise r.error(key, f"expected shape {shape}, got {a.shape} ({v!r})")
     return a
 
@@ -279,8 +287,27 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
                                "(its selection weight is built from the file); give it a non-zero value there")
         fitted.append(FitParameter(p, str(pname), init, lower, upper))
     _check_spot_cones(r, scene, table, fitted)
+    derivatives = _derivatives(r, raw.get("derivatives", "auto"), solver, sum(f.init.size for f in fitted))
     return FitConfig(
         name=name, file=file, scene_file=str(scene_file), scene=scene, target=target, weight=weight,
         parameters=tuple(fitted), solver=solver, spp=spp, spp_max=spp_max, max_steps=max_steps, seed=seed,
         loss=loss, learning_rate=learning_rate, jacobian_samples=jacobian_samples, rtol=rtol, atol=atol, downscale=downscale,
+        derivatives=derivatives,
     )
+
+
+def _derivatives(r: _Reader, value, solver: str, scalars: int) -> str:
+    """Forward mode for least squares and for few scalars, reverse mode for many."""
+    mode = r.choice(value, "derivatives", DERIVATIVES)
+    if solver in LEAST_SQUARES_SOLVERS:
+        if mode == "reverse":
+            raise r.error("derivatives", f"{solver} needs the Jacobian, which is built in forward mode; "
+                                         "reverse mode serves the first-order solvers bfgs and adam")
+        if scalars > LEAST_SQUARES_MAX_SCALARS:
+            raise r.error("parameters", f"{scalars} fitted scalars would need a Jacobian of {scalars} forward-mode "
+                                        f"tangents per step (at most {LEAST_SQUARES_MAX_SCALARS}); use solver adam "
+                                        "or bfgs, which differentiate in reverse mode")
+        return "forward"
+    if mode == "auto":
+        return "forward" if scalars <= FORWARD_MAX_SCALARS else "reverse"
+    return mode

@@ -15,6 +15,13 @@ linearisation costs one such pass and reverse mode (BFGS, Adam) transposes the s
 ``J``.  The sample count is an argument, not part of the program: the fit raises it
 without recompiling.
 
+Many scalars (an environment map's texels) make a forward pass carry as many
+tangents; there the first-order solvers (BFGS, Adam) take reverse mode instead
+(``derivatives: auto`` picks it above ``FORWARD_MAX_SCALARS``): the loss's image is a
+``jax.custom_vjp`` whose rule runs :func:`jaxrt.progressive.render_image_vjp`, adjoint
+passes at the Jacobian key, one sample pass at a time with the path vertices
+checkpointed, in the manner of Mitsuba's path replay.
+
 **Random numbers.**  ``key_value`` and ``key_jacobian`` give the passes of the value
 and of the Jacobian.  With ``jacobian_samples: independent`` they are two keys, so
 the value and the Jacobian are independent estimates.  With one shared key the
@@ -40,7 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.fitting.config import FitConfig
-from jaxrt.progressive import render_image
+from jaxrt.progressive import render_image, render_image_vjp
 from jaxrt.scene.parameters import with_parameters
 from jaxrt.scene.types import Scene
 
@@ -150,6 +157,29 @@ class Objective:
 
         self.residual = residual
 
+        # Reverse mode (cfg.derivatives == "reverse"): the image's cotangent is pulled
+        # back through adjoint passes at the Jacobian key, one sample pass at a time.
+        @jax.custom_vjp
+        def image_reverse(z, args: Args):
+            return self._image(z, args.scene, args.key_value, args.spp)
+
+        def _image_reverse_fwd(z, args):
+            return image_reverse(z, args), (z, args)
+
+        def _image_reverse_bwd(saved, cotangent):
+            z, args = saved
+            cs = self.cfg.scene
+
+            def scene_of(zz):
+                return with_parameters(cs, self.coords.to_values(zz), args.scene)
+
+            spec = cs.spec
+            ct = cotangent.reshape(spec.height, spec.width, 3)
+            return render_image_vjp(scene_of, z, spec, args.key_jacobian, args.spp, ct), None
+
+        image_reverse.defvjp(_image_reverse_fwd, _image_reverse_bwd)
+        self._image_reverse = image_reverse
+
     def args(self, scene: Scene, key_value: jax.Array, key_jacobian: jax.Array, spp: int) -> Args:
         return Args(scene, key_value, key_jacobian, jnp.int32(spp), self.target, self.weight)
 
@@ -192,4 +222,6 @@ class Objective:
         return jnp.sum(jnp.abs(r)) if self.cfg.loss == "l1" else jnp.sum(r * r)
 
     def loss(self, z, args: Args) -> jax.Array:
+        if self.cfg.derivatives == "reverse":
+            return self.loss_from_residual(self._residual(self._image_reverse(z, args), args))
         return self.loss_from_residual(self.residual(z, args))

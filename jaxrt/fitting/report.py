@@ -113,6 +113,8 @@ class Report:
         plt.close(fig)
 
         names = list(hist[0]["parameters"])
+        if not names:  # only parameters too large for the history (texels)
+            return
         fig, axes = plt.subplots(len(names), 1, figsize=(5, 1.9 * len(names)), squeeze=False, sharex=True)
         for ax, name in zip(axes[:, 0], names):
             values = np.asarray([np.atleast_1d(h["parameters"][name]) for h in hist])

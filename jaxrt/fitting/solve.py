@@ -49,7 +49,8 @@ class FitResult:
       dogleg (they accept only steps that lower the loss); Adam's last iterate.
     - `history`: one dict per step: ``step``, ``loss``, ``gradient_norm`` (of the loss
       in the solver's coordinates), ``spp``, ``seconds`` (since the start),
-      ``parameters`` (name -> list).
+      ``parameters`` (name -> list; those of more than ``HISTORY_MAX_SCALARS``
+      scalars, such as texels, only in `parameters`).
     - `steps`, `seconds` (wall time, compilation included), `first_step_seconds`
       (the first step, which compiles the programs), `converged`, `interrupted`.
     - `out`: the results folder, if one was written.
@@ -70,6 +71,12 @@ class FitResult:
 
 class _RecordNormState(NamedTuple):
     norm: jax.Array
+
+
+#: A parameter of more scalars (an environment map's texels) is left out of the
+#: per-step history, which is rewritten after every step; fit.json's `parameters`
+#: holds its final value.
+HISTORY_MAX_SCALARS = 12
 
 
 def _record_gradient_norm() -> optax.GradientTransformation:
@@ -201,7 +208,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             history.append({
                 "step": step + 1, "loss": loss, "gradient_norm": grad_norm, "spp": spp,
                 "seconds": time.perf_counter() - start,
-                "parameters": {n: v.tolist() for n, v in current.items()},
+                "parameters": {n: v.tolist() for n, v in current.items() if v.size <= HISTORY_MAX_SCALARS},
             })
             bar.update(1)
             bar.set_postfix(loss=f"{loss:.4g}", spp=spp)

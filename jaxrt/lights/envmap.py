@@ -53,7 +53,7 @@ from jaxtyping import Array, ArrayLike, Float
 from jaxrt.color import REC709_LUMINANCE, luminance
 from jaxrt.image_io import read_image
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
-from jaxrt.vecmath import atan2, dot, mat_vec, sincos
+from jaxrt.vecmath import atan2, dot, mat_vec, safe_sqrt, sincos
 from jaxrt.xla.fusion import materialize
 
 __all__ = [
@@ -98,7 +98,8 @@ def direction_to_uv(d: Float[ArrayLike, "... 3"], convention: str = "mitsuba") -
     d = jnp.asarray(d, jnp.float32)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
     u = jnp.mod(atan2(x, -z) * (0.5 / math.pi) + _U_OFFSET[convention], 1.0)
-    v = atan2(jnp.sqrt(x * x + z * z), y) * (1.0 / math.pi)
+    # safe_sqrt: a pole or a masked lane's zero direction would give reverse mode 0 * inf.
+    v = atan2(safe_sqrt(x * x + z * z), y) * (1.0 / math.pi)
     # mod can return exactly 1.0 for tiny negative inputs in float32.
     return jnp.stack([jnp.minimum(u, _ONE_MINUS_EPS), jnp.minimum(v, _ONE_MINUS_EPS)], axis=-1)
 

@@ -209,6 +209,13 @@ def _emitter_parameters(b: _Builder) -> None:
             b.add(key, "scale", (3,), "factor", lambda s: s.emitters.envmap.scale, put_scale, lower=0.0,
                   positive=True)
             b.add(key, "rotation", (), "degrees", lambda s: jnp.float32(0.0), put_rotation)
+
+            def put_texels(s, v):
+                return _emitters(s, envmap=dataclasses.replace(s.emitters.envmap, image=jnp.asarray(v, jnp.float32)))
+
+            # Many scalars (H x W x 3): a fit differentiates them in reverse mode.
+            b.add(key, "texels", tuple(em.envmap.image.shape), "W/(sr m^2), before scale",
+                  lambda s: s.emitters.envmap.image, put_texels, lower=0.0, positive=True, xml_name="data")
         elif e.kind == "skybox":
             def put_sky_scale(s, v):
                 return _emitters(s, skybox=dataclasses.replace(s.emitters.skybox, scale=jnp.asarray(v, jnp.float32)))
@@ -319,8 +326,8 @@ def with_parameters(
         p = resolve(table, name)
         value = jnp.asarray(value, jnp.float32)
         if value.shape != p.shape:
-            if value.shape == () and p.shape == (3,):
-                value = jnp.broadcast_to(value, (3,))
+            if value.shape in ((), (3,)) and p.shape[-1:] == (3,):
+                value = jnp.broadcast_to(value, p.shape)
             else:
                 raise JaxrtInputError(f"expected shape {p.shape} for {p.name}, got {value.shape}", file=None, key=name)
         scene = p.put(scene, value)
