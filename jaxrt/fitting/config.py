@@ -37,8 +37,9 @@ LOSSES = ("l2", "relative-l2", "l1")
 DERIVATIVES = ("auto", "forward", "reverse")
 #: Above this many fitted scalars `derivatives: auto` takes reverse mode (first-order
 #: solvers): a forward-mode pass carries one tangent per scalar, an adjoint pass costs
-#: a few renders whatever their number (experiments/results/fitting.md measures both).
-FORWARD_MAX_SCALARS = 16
+#: about 3.4 renders whatever their number; they cross near 50 scalars
+#: (experiments/bench_fit_modes.py, experiments/results/fitting.md).
+FORWARD_MAX_SCALARS = 48
 #: A least-squares solver's Jacobian has one forward-mode tangent per scalar.
 LEAST_SQUARES_MAX_SCALARS = 64
 _NAME = re.compile(r"[A-Za-z0-9._=+-]+")
