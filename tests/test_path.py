@@ -104,6 +104,18 @@ def test_enclosure_renders_le_over_one_minus_albedo_for_every_mis_and_rr():
     assert not failures, f"expected {expected:.4f}: {failures}"
 
 
+def test_power_heuristic_with_a_large_exponent_stays_unbiased():
+    """beta = 100 once rendered the Cornell box at half its brightness (both powers
+    underflowed to 0); the enclosure's analytic answer must hold for any beta."""
+    albedo, le = 0.5, 1.0
+    expected = le / (1 - albedo) * (1 - albedo**24)
+    for beta in (30.0, 100.0, 1e9):
+        scene = {**_enclosure(albedo, le), "integrator": _integrator("power", "off", max_depth=24, mis_beta=beta)}
+        r = jaxrt.render(jaxrt.load_scene(scene), seed=5, progress=False)
+        mean, se = _mean_and_se(r)
+        assert np.all(np.abs(mean - expected) <= Z * se), (beta, mean, se)
+
+
 def test_depth_limit_truncates_the_series():
     """With max_depth D only paths of up to D segments count: Le (1 - a^(D-1)) / (1 - a)
     seen from inside (the camera segment plus D - 1 bounces of emission)."""
@@ -198,6 +210,26 @@ def test_mis_weights_sum_to_one_and_detach():
         np.testing.assert_allclose(np.asarray(w_nee + w_bsdf)[np.asarray(both)], 1.0, rtol=1e-6)
         np.testing.assert_array_equal(np.asarray(w_nee)[np.asarray(p_bsdf == 0)], 1.0)
         np.testing.assert_array_equal(np.asarray(w_bsdf)[np.asarray(p_nee == 0)], 1.0)
+
+
+def test_power_heuristic_stays_a_partition_of_unity_for_any_beta():
+    """p^b / (p^b + q^b) for beta up to 1e9 and densities over 40 decades: the two
+    weights sum to one, the larger density's weight tends to 1, and equal densities
+    share 1/2 (a large beta once underflowed both powers to 0 and darkened the image)."""
+    import jax.numpy as jnp
+
+    dens = np.array([1e-20, 1e-6, 0.3, 1.0, 1.0001, 7.0, 1e6, 1e20], np.float32)
+    p, q = (a.reshape(-1) for a in np.meshgrid(dens, dens))
+    mode = jnp.asarray(MIS_MODES.index("power"))
+    for beta in (0.5, 1.0, 2.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e6, 1e9):
+        w_nee = np.asarray(strategies.mis_weight(mode, jnp.float32(beta), jnp.asarray(p), jnp.asarray(q), True))
+        w_bsdf = np.asarray(strategies.mis_weight(mode, jnp.float32(beta), jnp.asarray(q), jnp.asarray(p), False))
+        assert np.all(np.isfinite(w_nee)) and np.all(np.isfinite(w_bsdf)), beta
+        np.testing.assert_allclose(w_nee + w_bsdf, 1.0, rtol=2e-6, err_msg=f"beta {beta}")
+        np.testing.assert_allclose(w_nee[p == q], 0.5, rtol=1e-6)
+        if beta >= 100:  # 1.0001^1e2 is already 1.01; from 1e3 on the larger density takes nearly all
+            big = p > 1.5 * q
+            assert np.all(w_nee[big] > 0.999), beta
 
 
 def test_mis_weights_are_their_heuristics():

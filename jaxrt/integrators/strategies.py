@@ -68,11 +68,20 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     total = p_this + p_other
     balance = p_this / jnp.where(total > 0, total, 1.0)
 
-    def power(raise_to):
-        pt, po = raise_to(jnp.maximum(p_this, 0.0)), raise_to(jnp.maximum(p_other, 0.0))
-        return pt / jnp.where(pt + po > 0, pt + po, 1.0)
+    # p^b / (p^b + q^b) from t = (smaller / larger)^b in [0, 1]: the larger density's
+    # weight is 1 / (1 + t), the smaller's t / (1 + t).  t underflows only towards the
+    # right limit, where p^b and q^b would both underflow to 0 (or overflow) at a
+    # large beta and the weights would stop summing to one; and both techniques of a
+    # path compute the same t, so their weights sum to one within a rounding.
+    p_a, p_b = jnp.maximum(p_this, 0.0), jnp.maximum(p_other, 0.0)
+    larger = jnp.maximum(p_a, p_b)
+    ratio = jnp.minimum(p_a, p_b) / jnp.where(larger > 0, larger, 1.0)
 
-    # The two powers only under the power heuristic: XLA:CPU's pow is as costly as
+    def power(raise_to):
+        t = raise_to(ratio)
+        return jnp.where(p_a >= p_b, 1.0, t) / (1.0 + t)
+
+    # The ratio's power only under the power heuristic: XLA:CPU's pow is as costly as
     # the rest of the weight fifteen times over (0.11 against 0.007 ms for 8192
     # lanes, and three weights per path vertex): a call to libm's scalar powf per
     # element.  So the usual beta = 2 (Veach's, and Mitsuba's fixed choice) squares.
@@ -80,7 +89,7 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     # a gather from it.
     def power_any_beta():
         return jax.lax.cond(
-            beta == 2.0, lambda: power(lambda p: p * p), lambda: power(lambda p: jnp.power(p, beta))
+            beta == 2.0, lambda: power(lambda r: r * r), lambda: power(lambda r: jnp.power(r, beta))
         )
 
     power_weight = jax.lax.cond(mode == _POWER, power_any_beta, lambda: jnp.zeros_like(p_this))
