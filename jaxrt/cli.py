@@ -11,6 +11,7 @@ the file, the key and what was expected, and exits with status 2, no traceback.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -32,6 +33,16 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a positive finite number, got {value}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
 
 
@@ -70,7 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output image, .exr (linear float) or .png (sRGB); default SCENE_NAME.exr")
     r.add_argument("--width", type=_positive_int, help="film width in pixels")
     r.add_argument("--height", type=_positive_int, help="film height in pixels")
-    r.add_argument("--exposure", type=float, default=0.0, help="PNG exposure in stops (default 0)")
+    r.add_argument("--exposure", type=_finite_float, default=0.0, help="PNG exposure in stops (default 0)")
     r.add_argument(
         "--transfer", choices=("srgb", "gamma", "linear"), default="srgb",
         help="PNG encoding: the sRGB curve (default), a pure power 1/GAMMA, or none",
@@ -110,6 +121,24 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_writable(out: Path) -> None:
+    """Refuse an output the render could not be written to, before rendering."""
+    import tempfile
+
+    from jaxrt.errors import JaxrtInputError
+
+    if out.is_dir():
+        raise JaxrtInputError(f"{out} is a folder; give an image file name", key="--out")
+    folder = out.parent
+    if not folder.is_dir():
+        raise JaxrtInputError(f"the folder {folder} does not exist", key="--out")
+    try:  # a probe file: permissions alone do not say (root, read-only mounts, /proc)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".jaxrt-probe-"):
+            pass
+    except OSError as e:
+        raise JaxrtInputError(f"cannot write to {folder}: {e.strerror or e}", key="--out") from None
+
+
 def _render(args) -> int:
     import jaxrt
     from jaxrt.errors import JaxrtInputError
@@ -119,6 +148,7 @@ def _render(args) -> int:
         raise JaxrtInputError(
             f"unsupported output format {out.suffix!r} for {out}; use .exr or .png", key="--out"
         )
+    _check_writable(out)
     scene = jaxrt.load_scene(
         args.scene, spp=args.spp, width=args.width, height=args.height, overrides=dict(args.overrides)
     )

@@ -314,3 +314,34 @@ def test_unsupported_output_extension(tmp_path, capsys):
 def test_zero_spp_is_a_usage_error(tmp_path, capsys):
     scene = write_scene(tmp_path)
     assert_usage_error(capsys, [str(scene), "--spp", "0"], "--spp", "expected a positive integer, got 0")
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_exposure_is_a_usage_error(tmp_path, capsys, value):
+    scene = write_scene(tmp_path)
+    assert_usage_error(capsys, [str(scene), f"--exposure={value}", "--out", "x.png"], "--exposure", "finite")
+
+
+def test_unwritable_output_is_refused_before_rendering(tmp_path, capsys):
+    # Checked before the scene is even read: a missing scene file is not reported.
+    missing = str(tmp_path / "no-such-scene.yaml")
+    (tmp_path / "folder.exr").mkdir()
+    assert_input_error(capsys, [missing, "--out", str(tmp_path / "folder.exr")], "--out", "is a folder")
+    assert_input_error(capsys, [missing, "--out", str(tmp_path / "nope" / "x.exr")], "--out", "does not exist")
+    assert_input_error(capsys, [missing, "--out", "/proc/x.exr"], "--out", "cannot write to /proc")
+
+
+def test_unknown_mitsuba_parameter_is_refused_with_a_suggestion(capsys):
+    line = assert_input_error(capsys, [str(SCENES / "mitsuba" / "cornell-box.xml"), "--set", "$sp=4"],
+                              "cornell-box.xml", "$sp is not used by this scene", "did you mean $spp?")
+    assert "$res" in line  # the scene's parameters are listed
+
+
+def test_xml_declared_latin_1_is_read_in_its_encoding(tmp_path):
+    from jaxrt.scene.mitsuba_xml import parse_scene_xml
+
+    text = ('<?xml version="1.0" encoding="iso-8859-1"?>\n<!-- caf\u00e9 -->\n'
+            '<scene version="3.0.0"><shape type="sphere" id="caf\u00e9"/></scene>\n')
+    (tmp_path / "latin.xml").write_bytes(text.encode("latin-1"))
+    (obj,) = parse_scene_xml(tmp_path / "latin.xml")
+    assert obj.id == "caf\u00e9"

@@ -25,6 +25,7 @@ Supported syntax (Mitsuba 3's, ``version="3.x"``):
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import re
 import xml.parsers.expat
@@ -39,6 +40,7 @@ OBJECT_TAGS = ("bsdf", "emitter", "shape", "texture", "sensor", "film", "rfilter
 PROPERTY_TAGS = ("integer", "float", "boolean", "string", "rgb", "spectrum", "point", "vector", "transform")
 TRANSFORM_TAGS = ("translate", "rotate", "scale", "matrix", "lookat")
 _PARAM = re.compile(r"\$([A-Za-z_][A-Za-z0-9_]*)")
+_ENCODING = re.compile(rb"""<\?xml[^>]*?encoding\s*=\s*["']([A-Za-z0-9._-]+)["']""")
 
 
 @dataclasses.dataclass
@@ -87,6 +89,8 @@ class _Reader:
         self.file = file
         self.params = dict(params)
         self.caller_params = set(params)
+        self.referenced: set[str] = set()  # every $name the file substitutes
+        self.declared: set[str] = set()  # every <default> name
         self.named: dict[str, PluginObject] = {}
 
     def error(self, line: int, message: str) -> SceneError:
@@ -129,6 +133,7 @@ class _Reader:
     def substitute(self, node: Node, text: str) -> str:
         def one(m: re.Match) -> str:
             name = m.group(1)
+            self.referenced.add(name)
             if name not in self.params:
                 raise self.error(
                     node.line,
@@ -303,6 +308,7 @@ class _Reader:
                 name = child.attrs.get("name")
                 if name is None or "value" not in child.attrs:
                     raise self.error(child.line, "<default> needs name and value attributes")
+                self.declared.add(name)
                 if name not in self.caller_params:
                     self.params[name] = self.substitute(child, child.attrs["value"])
             elif child.tag in OBJECT_TAGS:
@@ -313,7 +319,19 @@ class _Reader:
                 raise self.error(child.line, f"{child.describe()} cannot appear at the top level of <scene>")
             else:
                 raise self.error(child.line, f"<{child.tag}> is not a Mitsuba scene element")
+        self.check_parameters_used()
         return objects
+
+    def check_parameters_used(self) -> None:
+        """Refuse a caller's parameter the file neither declares nor uses, as Mitsuba
+        does: `$sp=256` for `$spp` would otherwise render the default silently."""
+        known = self.referenced | self.declared
+        for name in sorted(self.caller_params - known):
+            close = difflib.get_close_matches(name, sorted(known), n=1)
+            hint = f" (did you mean ${close[0]}?)" if close else ""
+            names = ", ".join(f"${n}" for n in sorted(known)) or "none"
+            raise SceneError(f"parameter ${name} is not used by this scene{hint}; its parameters: {names}",
+                             file=self.file, key=f"${name}")
 
 
 def _rodrigues(axis: list[float], angle_deg: float) -> list[float]:
@@ -337,9 +355,14 @@ def parse_scene_xml(path: str | Path, params: dict[str, Any] | None = None) -> l
     """
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
+        # The XML declaration's encoding (ISO-8859-1 files exist), else UTF-8.
+        declared = _ENCODING.match(data.lstrip(b"\xef\xbb\xbf \t\r\n"))
+        text = data.decode(declared.group(1).decode("ascii") if declared else "utf-8")
     except FileNotFoundError:
         raise SceneError("scene file does not exist", file=file) from None
+    except LookupError as e:
+        raise SceneError(f"cannot read scene file: unknown encoding ({e})", file=file) from None
     except (OSError, UnicodeDecodeError) as e:
         raise SceneError(f"cannot read scene file: {' '.join(str(e).split())}", file=file) from None
     reader = _Reader(file, {k: str(v) for k, v in (params or {}).items()})
