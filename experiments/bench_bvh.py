@@ -142,6 +142,7 @@ def jaxrt_rays(bvh, o, d, *, devices, repeats, slots=None, steps=None, any_hit=F
 
 
 def main():
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     args = ARGS
     results = {"devices": args.devices, "jax": jax.__version__, "cpu_count": os.cpu_count()}
     rows = []

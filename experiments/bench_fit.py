@@ -15,6 +15,7 @@ render (same key and spp, run after compiling), and their compile times.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -66,6 +67,7 @@ def _costs(cfg) -> tuple[float, float, float, float]:
 
 
 def main(argv=None) -> int:
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="", help="only the configs whose name contains this")
     parser.add_argument("--solver", default=None, help="override every config's solver")

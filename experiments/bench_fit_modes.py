@@ -14,6 +14,7 @@ sets `FORWARD_MAX_SCALARS` in jaxrt/fitting/config.py.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -24,7 +25,6 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-import jaxrt
 from jaxrt.fitting import load_fit_config
 from jaxrt.fitting.objective import Objective
 from jaxrt.image_io import write_image
@@ -54,6 +54,7 @@ def _time(fn, *args, repeats=3) -> tuple[float, float]:
 
 
 def main(argv=None) -> int:
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spp", type=int, default=16)
     parser.add_argument("--size", type=int, default=64, help="film width and height")

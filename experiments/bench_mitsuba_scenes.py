@@ -119,6 +119,7 @@ def expected_relmse(mi, ms, jaxrt, xml, params, ref, spp, total_spp):
 
 
 def main() -> int:
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=2, help="seeds per renderer (relMSE is averaged)")

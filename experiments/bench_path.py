@@ -90,6 +90,7 @@ def memory(args):
 
 
 def main():
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--spp", type=int, default=64)
     p.add_argument("--ref-spp", type=int, default=1024)

@@ -34,6 +34,7 @@ import argparse
 import collections
 import gzip
 import json
+import os
 import pathlib
 import re
 import statistics
@@ -217,6 +218,7 @@ def print_loops(totals: dict, runs: dict, seconds: float, top: int) -> None:
 
 
 def main(argv=None) -> int:
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scene")
     ap.add_argument("--lanes", type=int, default=8192)

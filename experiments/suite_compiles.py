@@ -80,6 +80,7 @@ def _durations(path: pathlib.Path) -> dict[str, float]:
 
 
 def main(argv: list[str]) -> int:
+    os.environ.setdefault("JAXRT_CACHE_DIR", "")  # compile times are measured cold: no disk cache
     files = sorted(OUT.glob("suite_compiles_*.json"))
     if not files:
         print(f"no {OUT}/suite_compiles_*.json: run the suite with -p suite_compiles first", file=sys.stderr)

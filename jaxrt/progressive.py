@@ -28,6 +28,7 @@ from jaxrt.sampling.rng import base_key
 from jaxrt.scene.compile import compile_scene
 from jaxrt.scene.load import load_description
 from jaxrt.scene.types import CompiledScene, Scene, SceneSpec
+from jaxrt.xla.compile_cache import enable_compile_cache
 
 
 @dataclasses.dataclass
@@ -189,6 +190,9 @@ def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float
     )  # fmt: skip
     if cache_key in _compiled:
         return _compiled[cache_key], 0.0
+    # The Python API keeps compiled programs on disk as the command line does
+    # (JAXRT_CACHE_DIR= turns it off; a cache the caller configured is kept).
+    enable_compile_cache()
     start = time.perf_counter()
     if _uses_refill(spec):
         compiled = _jitted_refill_pass.lower(scene, spec, slots, *args).compile()

@@ -65,3 +65,25 @@ def test_a_folder_that_cannot_be_made_leaves_it_off_with_one_line(no_cache_confi
     assert jax.config.jax_compilation_cache_dir is None
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "compilation cache off" in err and str(blocker / "cache") in err
+
+
+@pytest.mark.parametrize("setting", ["folder", "off"])
+def test_the_python_api_uses_the_cache_by_default_with_the_same_off_switch(tmp_path, setting):
+    """jaxrt.render from Python writes the render pass to JAXRT_CACHE_DIR as the command
+    line does, and JAXRT_CACHE_DIR= keeps it off (a fresh process each, nothing else set)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    cache = tmp_path / "cache"
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAXRT_"))}
+    env[ENV] = str(cache) if setting == "folder" else ""
+    scene = Path(__file__).resolve().parents[1] / "scenes" / "cornell-box.yaml"
+    code = (f"import jaxrt; r = jaxrt.render(jaxrt.load_scene({str(scene)!r}, spp=1, width=16, height=16), "
+            "progress=False); print(r.compile_seconds)")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert float(proc.stdout.split()[-1]) > 1.0  # over JAX's threshold for writing an entry
+    entries = list(cache.rglob("*")) if cache.exists() else []
+    assert (len(entries) > 0) == (setting == "folder"), entries

@@ -35,6 +35,7 @@ import optimistix as optx
 from jaxrt.fitting.config import LEAST_SQUARES_SOLVERS, FitConfig, load_fit_config
 from jaxrt.fitting.objective import Objective
 from jaxrt.sampling.rng import base_key
+from jaxrt.xla.compile_cache import enable_compile_cache
 
 __all__ = ["FitResult", "fit", "run_fit"]
 
@@ -122,6 +123,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     written through it).  Ctrl-C ends the fit after the current step."""
     from tqdm import tqdm
 
+    enable_compile_cache()  # as the command line does; JAXRT_CACHE_DIR= turns it off
     obj = objective or Objective(cfg)
     coords = obj.coords
     least_squares = cfg.solver in LEAST_SQUARES_SOLVERS
