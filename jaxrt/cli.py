@@ -21,8 +21,12 @@ def _positive_int(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    from jaxrt.limits import MAX_INT32
+
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    if value > MAX_INT32:
+        raise argparse.ArgumentTypeError(f"expected a positive integer up to {MAX_INT32}, got {value}")
     return value
 
 
@@ -46,11 +50,16 @@ def _finite_float(text: str) -> float:
     return value
 
 
-def _int(text: str) -> int:
+def _seed(text: str) -> int:
+    from jaxrt.limits import MAX_SEED
+
     try:
-        return int(text)
+        value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, {MAX_SEED}], got {value}")
+    return value
 
 
 def _assignment(text: str) -> tuple[str, object]:
@@ -77,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a scene to an image", description="Render a YAML scene.")
     r.add_argument("scene", help="scene file (YAML, see docs/scene-format.md)")
     r.add_argument("--spp", type=_positive_int, help="samples per pixel (default: the scene's film.spp)")
-    r.add_argument("--seed", type=_int, default=0, help="random seed (default 0)")
+    r.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     r.add_argument("--out", help="output image, .exr (linear float) or .png (sRGB); default SCENE_NAME.exr")
     r.add_argument("--width", type=_positive_int, help="film width in pixels")
     r.add_argument("--height", type=_positive_int, help="film height in pixels")

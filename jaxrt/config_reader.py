@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from jaxrt.errors import JaxrtInputError
+from jaxrt.limits import MAX_INT32
 
 __all__ = ["ConfigReader", "read_config_source"]
 
@@ -46,11 +47,13 @@ class ConfigReader:
     def error(self, key: str, message: str) -> JaxrtInputError:
         return JaxrtInputError(message, file=self.file or self.label, key=key or None)
 
-    def int(self, v: Any, key: str, lo: int) -> int:
+    def int(self, v: Any, key: str, lo: int, hi: int = MAX_INT32) -> int:
         if isinstance(v, bool) or not isinstance(v, numbers.Integral):
             raise self.error(key, f"expected an integer >= {lo}, got {v!r}")
         if v < lo:
             raise self.error(key, f"expected an integer >= {lo}, got {v}")
+        if v > hi:
+            raise self.error(key, f"expected an integer <= {hi}, got {v}")
         return int(v)
 
     def number(self, v: Any, key: str, *, positive: bool = True) -> float:

@@ -345,3 +345,22 @@ def test_xml_declared_latin_1_is_read_in_its_encoding(tmp_path):
     (tmp_path / "latin.xml").write_bytes(text.encode("latin-1"))
     (obj,) = parse_scene_xml(tmp_path / "latin.xml")
     assert obj.id == "caf\u00e9"
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--seed", "1" * 23], "--seed"),
+    (["--spp", "1" * 30], "--spp"),
+    (["--width", "99999999999999999999"], "--width"),
+])
+def test_huge_counts_and_seeds_on_the_command_line_are_usage_errors(tmp_path, capsys, argv, fragment):
+    assert_usage_error(capsys, [str(write_scene(tmp_path)), *argv], fragment, "expected")
+
+
+@pytest.mark.parametrize("change, fragments", [
+    ("integrator={type: path, rr_depth: 99999999999}", ("integrator.rr_depth", "in [1, 2147483647]")),
+    ("film.width=99999999999999999999", ("film.width",)),
+    ("film.spp=100000000000000000000000000000", ("film.spp",)),
+    ("film={width: 100000, height: 100000}", ("film", "more than 2147483647 pixels")),
+])
+def test_huge_counts_in_a_scene_are_refused_in_one_line(tmp_path, capsys, change, fragments):
+    assert_input_error(capsys, [str(write_scene(tmp_path)), "--set", change], *fragments)

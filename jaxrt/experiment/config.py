@@ -28,6 +28,7 @@ import yaml
 from jaxrt.config_reader import ConfigReader as _Reader
 from jaxrt.config_reader import read_config_source
 from jaxrt.errors import JaxrtInputError
+from jaxrt.limits import MAX_SEED
 
 #: Top-level keys of an experiment config.
 CONFIG_KEYS = (
@@ -246,7 +247,7 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
     budgets.sort(key=lambda b: b.value)
 
     repetitions = r.int(raw.get("repetitions", 3), "repetitions", 1)
-    seed = r.int(raw.get("seed", 0), "seed", 0)
+    seed = r.int(raw.get("seed", 0), "seed", 0, MAX_SEED)
     eps = r.number(raw.get("eps", 1e-2), "eps")
     target = raw.get("target_relmse")
     target = None if target is None else r.number(target, "target_relmse")
@@ -284,7 +285,7 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
             raise r.error("reference.strategy", f"expected one of {', '.join(names)}, got {ref_strategy!r}")
         reference = {
             "spp": r.int(ref.get("spp", 256), "reference.spp", 1),
-            "seed": r.int(ref.get("seed", 1000), "reference.seed", 0),
+            "seed": r.int(ref.get("seed", 1000), "reference.seed", 0, MAX_SEED),
             "strategy": ref_strategy,
         }
 

@@ -21,6 +21,7 @@ from jaxrt.config_reader import ConfigReader as _Reader
 from jaxrt.config_reader import read_config_source
 from jaxrt.errors import JaxrtInputError
 from jaxrt.image_io import read_image
+from jaxrt.limits import MAX_SEED
 from jaxrt.scene.compile import compile_scene
 from jaxrt.scene.load import load_description
 from jaxrt.scene.parameters import Parameter, check_in_range, parameter_table, resolve
@@ -211,7 +212,7 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
     spp = r.int(raw.get("spp", 4), "spp", 1)
     spp_max = r.int(raw.get("spp_max", max(spp, 64) if solver in LEAST_SQUARES_SOLVERS else spp), "spp_max", spp)
     max_steps = r.int(raw.get("max_steps", 100 if solver != "adam" else 400), "max_steps", 1)
-    seed = r.int(raw.get("seed", 0), "seed", 0)
+    seed = r.int(raw.get("seed", 0), "seed", 0, MAX_SEED)
     downscale = r.int(raw.get("downscale", 1), "downscale", 1)
     learning_rate = r.number(raw.get("learning_rate", 0.05), "learning_rate")
     rtol = r.number(raw.get("rtol", 1e-4), "rtol")

@@ -9,10 +9,17 @@ from typing import Any
 
 import numpy as np
 
+from jaxrt.limits import MAX_INT32
 from jaxrt.scene.description import CameraDesc, FilmDesc, IntegratorDesc
 from jaxrt.scene.fields import _choice, _Ctx, _describe, _int, _mapping, _number
 from jaxrt.scene.transform_ops import _transform, _transform_op
-from jaxrt.vocabulary import ENV_SAMPLING_MODES, INTEGRATOR_KINDS, MIS_MODES, RR_MODES, SELECTION_MODES
+from jaxrt.vocabulary import (
+    ENV_SAMPLING_MODES,
+    INTEGRATOR_KINDS,
+    MIS_MODES,
+    RR_MODES,
+    SELECTION_MODES,
+)
 
 CAMERA_KEYS = ("type", "fov", "fov_axis", "near_clip", "far_clip", "transform", "look_at")
 THINLENS_KEYS = ("aperture_radius", "focus_distance", "aperture")
@@ -89,9 +96,14 @@ def parse_film(ctx: _Ctx, v: Any) -> FilmDesc:
     filt = _choice(ctx, v.get("filter", "box"), "film.filter", ("box", "gaussian"))
     if "filter_stddev" in v and filt != "gaussian":
         raise ctx.error("film.filter_stddev", "only film.filter: gaussian takes a standard deviation")
+    width = _int(ctx, v.get("width", 256), "film.width", lo=1)
+    height = _int(ctx, v.get("height", 256), "film.height", lo=1)
+    if width * height > MAX_INT32:
+        raise ctx.error("film", f"a film of {width} x {height} pixels has more than {MAX_INT32} pixels, "
+                                "the most a pixel index can count")
     return FilmDesc(
-        width=_int(ctx, v.get("width", 256), "film.width", lo=1),
-        height=_int(ctx, v.get("height", 256), "film.height", lo=1),
+        width=width,
+        height=height,
         spp=_int(ctx, v.get("spp", 16), "film.spp", lo=1),
         filter=filt,
         filter_stddev=_number(ctx, v.get("filter_stddev", 0.5), "film.filter_stddev", lo=0.0, lo_open=True),

@@ -1,0 +1,9 @@
+"""The largest values counts and seeds may take, where the arrays that hold them
+end: a value past them is refused when read, never wrapped."""
+
+from __future__ import annotations
+
+#: A render's seed becomes a JAX key through a signed 64-bit integer.
+MAX_SEED = 2**63 - 1
+#: Sample indices, path depths and pixel indices are int32 on the device.
+MAX_INT32 = 2**31 - 1
