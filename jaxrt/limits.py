@@ -7,3 +7,5 @@ from __future__ import annotations
 MAX_SEED = 2**63 - 1
 #: Sample indices, path depths and pixel indices are int32 on the device.
 MAX_INT32 = 2**31 - 1
+#: Scene values are float32 on the device.
+FLOAT32_MAX = 3.4028234663852886e38

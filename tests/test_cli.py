@@ -364,3 +364,8 @@ def test_huge_counts_and_seeds_on_the_command_line_are_usage_errors(tmp_path, ca
 ])
 def test_huge_counts_in_a_scene_are_refused_in_one_line(tmp_path, capsys, change, fragments):
     assert_input_error(capsys, [str(write_scene(tmp_path)), "--set", change], *fragments)
+
+
+def test_a_value_beyond_float32_is_refused_naming_the_key(tmp_path, capsys):
+    scene = write_scene(tmp_path, BASE + "emitters: [{type: point, position: [0, 1, 0], intensity: 1.0e+300}]\n")
+    assert_input_error(capsys, [str(scene)], "emitters[0].intensity", "float32")

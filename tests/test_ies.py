@@ -280,6 +280,7 @@ def test_good_synthetic_file(tmp_path):
         (GOOD[:6] + ["0 45", "30"] + GOOD[7:], 8, "increase"),  # angles not increasing
         (GOOD[:9] + ["100 -40 0"], 10, "-40"),  # negative candela
         (GOOD + ["7"], 11, "'7'"),  # a value left over: nV x nH is wrong
+        (GOOD[:4] + ["1 1000 1e300 3 2 1 2 0 0 0"] + GOOD[5:], 5, "past float32"),  # 1e300 x 100 cd
     ],
 )
 def test_malformed_files_name_file_and_line(tmp_path, lines, line, words):

@@ -50,6 +50,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from jaxrt.errors import JaxrtInputError
+from jaxrt.limits import FLOAT32_MAX
 from jaxrt.vecmath import atan2
 
 __all__ = [
@@ -353,6 +354,10 @@ def parse_ies(path) -> IESProfile:
         raise t.error(line, f"unexpected {tok!r} after the {n_h * n_v} candela values (is nV or nH wrong?)")
 
     candela = values.reshape(n_h, n_v) * multiplier
+    if not np.all(candela <= FLOAT32_MAX):
+        # The profile is float32 on the device, where these candela would be infinite.
+        raise t.error(m_line, f"the candela multiplier {multiplier:g} takes the profile's peak to "
+                              f"{float(np.max(values)) * multiplier:g} cd, past float32's {FLOAT32_MAX:.4g}")
     for a in (vertical, horizontal, candela):
         a.setflags(write=False)
     return IESProfile(

@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from jaxrt.errors import SceneError
-from jaxrt.limits import MAX_INT32
+from jaxrt.limits import FLOAT32_MAX, MAX_INT32
 from jaxrt.scene import shapes as sh
 from jaxrt.scene.description import TextureDesc
 
@@ -165,6 +165,9 @@ def _number(
         raise ctx.error(key, f"expected a number, got {_describe(v)}")
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
         raise ctx.error(key, f"expected a finite number, got {x}")
+    if math.isfinite(x) and abs(x) > FLOAT32_MAX:
+        # Scene values live in float32 on the device, where this would be infinite.
+        raise ctx.error(key, f"expected a number within float32's range (|x| <= {FLOAT32_MAX:.4g}), got {x:g}")
     if lo is not None and (x < lo or (lo_open and x == lo)):
         raise ctx.error(key, f"expected a number {'>' if lo_open else '>='} {lo:g}, got {x:g}")
     if hi is not None and (x > hi or (hi_open and x == hi)):
