@@ -77,6 +77,9 @@ def test_end_to_end_writes_every_file(tiny_run):
             assert np.isfinite(float(t[k])), (k, t)
     md = (tiny_run / "summary.md").read_text()
     assert "| strategy |" in md and "Budget 4" in md
+    # The program compiles once, for the reference; the summary reports that, not 0 s.
+    compiled = float(read_exr(tiny_run / "reference.exr")[1]["compile_time_s"])
+    assert compiled > 0 and f"Compile time: {compiled:.2f} s, once, for the reference render" in md
 
 
 def test_relmse_recomputed_from_saved_images(tiny_run):

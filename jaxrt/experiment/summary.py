@@ -15,6 +15,7 @@ import numpy as np
 
 from jaxrt.experiment import metrics
 from jaxrt.experiment.config import ExperimentConfig
+from jaxrt.image_io.exr import read_exr
 
 #: Columns of summary.csv, one row per strategy x budget.
 SUMMARY_FIELDS = (
@@ -98,8 +99,9 @@ def _fmt(x, digits: int = 3) -> str:
     return f"{x:.{digits}g}"
 
 
-def markdown(cfg: ExperimentConfig, table: list[dict]) -> str:
-    """The summary as Markdown: one table per budget, one line per strategy."""
+def markdown(cfg: ExperimentConfig, table: list[dict], reference_compile_seconds: float = 0.0) -> str:
+    """The summary as Markdown: one table per budget, one line per strategy, and the
+    compile time (`reference_compile_seconds`: the reference render's)."""
     lines = [f"# {cfg.name}", ""]
     if "description" in cfg.resolved:
         lines += [str(cfg.resolved["description"]).strip(), ""]
@@ -147,7 +149,14 @@ def markdown(cfg: ExperimentConfig, table: list[dict]) -> str:
         lines += [f"| {name} | {_fmt(v[0])} +- {_fmt(v[1], 2)} |" for name, v in slopes.items()]
         lines.append("")
     compile_s = max((t["compile_seconds"] for t in table), default=0.0)
-    lines.append(f"Largest compile time of a render: {compile_s:.2f} s (reported apart from render time).")
+    if reference_compile_seconds:
+        # Strategies differ only in data, so the reference render compiles the program
+        # that every measured render then reuses.
+        lines.append(f"Compile time: {reference_compile_seconds:.2f} s, once, for the reference render; every "
+                     "strategy shares that program (a measured render's largest compile time: "
+                     f"{compile_s:.2f} s). Compile time is reported apart from render time.")
+    else:
+        lines.append(f"Largest compile time of a render: {compile_s:.2f} s (reported apart from render time).")
     return "\n".join(lines) + "\n"
 
 
@@ -157,4 +166,6 @@ def write_summary(cfg: ExperimentConfig, out: Path, table: list[dict]) -> None:
         w = csv.DictWriter(f, fieldnames=SUMMARY_FIELDS)
         w.writeheader()
         w.writerows({k: ("" if v is None else v) for k, v in t.items()} for t in table)
-    (out / "summary.md").write_text(markdown(cfg, table), encoding="utf-8")
+    reference = out / "reference.exr"
+    compile_s = float(read_exr(reference)[1].get("compile_time_s", 0.0)) if reference.is_file() else 0.0
+    (out / "summary.md").write_text(markdown(cfg, table, compile_s), encoding="utf-8")
