@@ -75,8 +75,16 @@ def _assignment(text: str) -> tuple[str, object]:
         raise argparse.ArgumentTypeError(f"cannot parse the value of {key!r}: {detail}") from None
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line: the usage argparse prints first would hide the line
+    that matters (subcommands' parsers are of this class too)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="jaxrt",
         description="A JAX research renderer.",
         epilog="Compiled programs are cached in ~/.cache/jaxrt/xla (JAXRT_CACHE_DIR=DIR picks another "

@@ -77,14 +77,14 @@ def assert_input_error(capsys, argv, *fragments: str) -> str:
 
 
 def assert_usage_error(capsys, argv, *fragments: str) -> str:
-    """An argparse error: status 2, the usage, then one ``error:`` line, no traceback."""
+    """An argparse error: status 2, one ``error:`` line pointing at --help, no usage
+    block, no traceback."""
     code, out, err = run(capsys, *argv, "--quiet")
     assert "Traceback" not in out + err, err
     assert code == 2, err
     lines = err.strip().splitlines()
-    assert lines[0].startswith("usage: jaxrt render"), err
-    errors = [i for i, line in enumerate(lines) if line.startswith("jaxrt render: error: ")]
-    assert errors == [len(lines) - 1], f"the error is not one final line:\n{err}"
+    assert len(lines) == 1 and lines[0].startswith("jaxrt render: error: "), err
+    assert lines[0].endswith("(see jaxrt render --help)"), err
     for fragment in fragments:
         assert fragment in lines[-1], f"{fragment!r} not in {lines[-1]!r}"
     return lines[-1]
