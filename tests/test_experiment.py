@@ -120,6 +120,18 @@ def test_resume_finishes_an_interrupted_run(tiny_run, tmp_path):
     assert [r["relmse"] for r in again[-3:]] == pytest.approx([r["relmse"] for r in rows[-3:]], rel=1e-6)
 
 
+def test_resume_with_damaged_measurements_names_the_file(tiny_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "damaged"
+    shutil.copytree(tiny_run, out)
+    text = (out / "measurements.json").read_text()
+    (out / "measurements.json").write_text(text[: len(text) // 2])  # truncated, as by a full disk
+    with pytest.raises(JaxrtInputError, match=r"measurements\.json.*damaged.*delete this file") as info:
+        run_experiment(TINY, out_dir=out)
+    assert "\n" not in str(info.value)
+
+
 def test_resume_refuses_a_different_config(tiny_run):
     with pytest.raises(JaxrtInputError, match="different config"):
         run_experiment(TINY, overrides=["eps=0.5"], out_dir=tiny_run)

@@ -141,6 +141,20 @@ def _render(scene, budget: Budget, seed: int):
     return result
 
 
+def _read_rows(rows_file: Path) -> list[dict]:
+    """The measurements of an earlier run, or an error saying the file is damaged."""
+    try:
+        rows = json.loads(rows_file.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise JaxrtInputError(
+            f"the measurements of the run being resumed are damaged ({' '.join(str(e).split())}); delete this "
+            "file to measure every render again, or give another --out", file=str(rows_file)) from None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise JaxrtInputError("the measurements of the run being resumed are not a list of rows; delete this "
+                              "file to measure every render again, or give another --out", file=str(rows_file))
+    return rows
+
+
 def run_experiment(
     config: str | Path | Mapping,
     overrides: Iterable = (),
@@ -194,7 +208,7 @@ def run_experiment(
         say(f"reference: {ref['spp']} spp in {result.render_seconds:.2f} s")
 
     rows_file = out / "measurements.json"
-    rows = json.loads(rows_file.read_text(encoding="utf-8")) if rows_file.is_file() else []
+    rows = _read_rows(rows_file) if rows_file.is_file() else []
     done = {(r["strategy"], r["budget_kind"], float(r["budget"]), int(r["repetition"])) for r in rows}
     warmed: set = set()
     for s in cfg.strategies:
