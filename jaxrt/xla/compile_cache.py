@@ -1,5 +1,6 @@
-"""XLA's persistent compilation cache for the command line: a scene compiled once
-is read back from disk by every later run with the same program.
+"""XLA's persistent compilation cache for the command line and the Python API (the
+render's and the fit's first compile turn it on): a scene compiled once is read back
+from disk by every later run with the same program.
 
 A scene's render pass takes 5-22 s to compile on 2 cores (the Mitsuba reference
 scenes) and often under a second to render at the spp of a quick look, so a user who
