@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 
 
@@ -156,7 +158,7 @@ def _check_writable(out: Path) -> None:
         raise JaxrtInputError(f"cannot write to {folder}: {e.strerror or e}", key="--out") from None
 
 
-def _render(args) -> int:
+def _render(args, stop: _StopAfterPass) -> int:
     import jaxrt
     from jaxrt.errors import JaxrtInputError
 
@@ -169,7 +171,9 @@ def _render(args) -> int:
     scene = jaxrt.load_scene(
         args.scene, spp=args.spp, width=args.width, height=args.height, overrides=dict(args.overrides)
     )
-    result = jaxrt.render(scene, seed=args.seed, progress=not args.quiet)
+    if stop.stopped:
+        raise KeyboardInterrupt
+    result = jaxrt.render(scene, seed=args.seed, progress=not args.quiet, on_pass=stop.check)
     try:
         jaxrt.save_image(
             out, result, scene_file=args.scene, exposure=args.exposure, transfer=args.transfer, gamma=args.gamma
@@ -224,23 +228,76 @@ def _fit(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from jaxrt.errors import JaxrtInputError
-
-    args = _parser().parse_args(argv)
-    from jaxrt.xla.compile_cache import enable_compile_cache
-
-    enable_compile_cache()
+    # A render takes Ctrl-C and SIGTERM as a flag from the first line on (importing JAX
+    # takes seconds); the other commands take them as KeyboardInterrupt.
+    stop = _StopAfterPass().__enter__()
+    previous = None
     try:
-        if args.command == "render":
-            return _render(args)
-        if args.command == "experiment":
-            return _experiment(args)
-        if args.command == "fit":
-            return _fit(args)
-    except JaxrtInputError as e:
-        print(f"jaxrt: error: {e}", file=sys.stderr)
-        return 2
-    return 1
+        from jaxrt.errors import JaxrtInputError
+
+        args = _parser().parse_args(argv)
+        if args.command != "render":
+            stop.__exit__()
+            if stop.stopped:
+                raise KeyboardInterrupt
+            if threading.current_thread() is threading.main_thread():
+                previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        from jaxrt.xla.compile_cache import enable_compile_cache
+
+        enable_compile_cache()
+        try:
+            if args.command == "render":
+                return _render(args, stop)
+            if args.command == "experiment":
+                return _experiment(args)
+            if args.command == "fit":
+                return _fit(args)
+        except JaxrtInputError as e:
+            print(f"jaxrt: error: {e}", file=sys.stderr)
+            return 2
+        return 1
+    except KeyboardInterrupt:
+        # Raised here only before the first pass could finish (loading, compiling).
+        print("jaxrt: interrupted before any samples were taken; nothing was written", file=sys.stderr)
+        return 130
+    finally:
+        stop.__exit__()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+class _StopAfterPass:
+    """Ctrl-C and SIGTERM during a render set a flag instead of raising: an exception
+    raised inside JAX's compiler or a garbage-collection callback is lost or leaves a
+    traceback.  The render checks the flag after each pass (it stops there and the
+    image is written), and further signals only set it again, so writing finishes."""
+
+    def __init__(self):
+        self.stopped = False
+        self.saved = []
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.saved.append((sig, signal.signal(sig, self._set)))
+        return self
+
+    def _set(self, signum, frame):
+        self.stopped = True
+
+    def check(self, _done: int) -> None:
+        if self.stopped:
+            raise KeyboardInterrupt  # caught by the render loop, which keeps the passes done
+
+    def __exit__(self, *exc):
+        for sig, handler in self.saved:
+            signal.signal(sig, handler)
+        self.saved = []
+        return False
 
 
 if __name__ == "__main__":
