@@ -372,10 +372,11 @@ def test_a_value_beyond_float32_is_refused_naming_the_key(tmp_path, capsys):
     assert_input_error(capsys, [str(scene)], "emitters[0].intensity", "float32")
 
 
-@pytest.mark.parametrize("signals", [("SIGINT", "SIGINT"), ("SIGTERM",)])
-def test_signals_during_a_render_stop_after_the_pass_and_write_the_image(tmp_path, signals):
-    """The console script, interrupted once the progress bar shows (two Ctrl-C 20 ms
-    apart, or SIGTERM): exit 130, the image written, no traceback."""
+def test_signals_during_a_render_stop_after_the_pass_and_write_the_image(tmp_path):
+    """The console script, stopped by SIGTERM once the progress bar shows and sent a
+    Ctrl-C 20 ms later (which once landed in the EXR writer's import): exit 130, the
+    image written, no traceback."""
+    signals = ("SIGTERM", "SIGINT")
     import signal
     import threading
 

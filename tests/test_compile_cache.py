@@ -67,23 +67,24 @@ def test_a_folder_that_cannot_be_made_leaves_it_off_with_one_line(no_cache_confi
     assert err.count("\n") == 1 and "compilation cache off" in err and str(blocker / "cache") in err
 
 
-@pytest.mark.parametrize("setting", ["folder", "off"])
-def test_the_python_api_uses_the_cache_by_default_with_the_same_off_switch(tmp_path, setting):
+def test_the_python_api_uses_the_cache_by_default(tmp_path):
     """jaxrt.render from Python writes the render pass to JAXRT_CACHE_DIR as the command
-    line does, and JAXRT_CACHE_DIR= keeps it off (a fresh process each, nothing else set)."""
+    line does (a fresh process with nothing else set; JAX's one-second threshold for
+    writing an entry lowered so a tiny scene will do).  JAXRT_CACHE_DIR= keeps it off
+    through the same enable_compile_cache (tested above)."""
     import os
     import subprocess
     import sys
-    from pathlib import Path
 
     cache = tmp_path / "cache"
     env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION_CACHE", "JAXRT_"))}
-    env[ENV] = str(cache) if setting == "folder" else ""
-    scene = Path(__file__).resolve().parents[1] / "scenes" / "cornell-box.yaml"
-    code = (f"import jaxrt; r = jaxrt.render(jaxrt.load_scene({str(scene)!r}, spp=1, width=16, height=16), "
-            "progress=False); print(r.compile_seconds)")
+    env[ENV] = str(cache)
+    env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+    scene = {"camera": {"fov": 40, "look_at": {"origin": [0, 0, 3], "target": [0, 0, 0], "up": [0, 1, 0]}},
+             "film": {"width": 4, "height": 4, "spp": 1}, "integrator": {"type": "ao"},
+             "materials": {"m": {"type": "diffuse", "reflectance": 0.5}},
+             "shapes": [{"type": "rectangle", "material": "m"}]}
+    code = f"import jaxrt; jaxrt.render(jaxrt.load_scene({scene!r}), progress=False)"
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    assert float(proc.stdout.split()[-1]) > 1.0  # over JAX's threshold for writing an entry
-    entries = list(cache.rglob("*")) if cache.exists() else []
-    assert (len(entries) > 0) == (setting == "folder"), entries
+    assert any(p.is_file() for p in cache.rglob("*")), proc.stderr

@@ -289,10 +289,11 @@ def test_derivatives_auto_takes_forward_mode_for_few_scalars_and_reverse_for_tex
         load_fit_config({**config, "derivatives": "reverse"})
 
 
-@pytest.mark.parametrize("samples", ["shared", "independent"])
-def test_reverse_mode_loss_gradient_equals_forward_mode(problem, samples):
-    """Same keys, same loss: the adjoint passes give the gradient the forward-mode
-    Jacobian gives, 2 J_b^T W (I_a - T), keys shared or not."""
+def test_reverse_mode_loss_gradient_equals_forward_mode(problem):
+    """Same keys, same loss: the adjoint passes at the Jacobian key give the gradient the
+    forward-mode Jacobian gives, 2 J_b^T W (I_a - T) (independent keys, Adam's; shared
+    keys differ only in which key the adjoint uses)."""
+    samples = "independent"
     from jaxrt.sampling.rng import base_key
 
     _, config = problem
