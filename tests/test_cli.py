@@ -405,3 +405,10 @@ def test_signals_during_a_render_stop_after_the_pass_and_write_the_image(tmp_pat
     assert "Traceback" not in err and "(interrupted)" in err, err
     image, meta = read_exr(out)
     assert 0 < int(meta["spp"]) < 1000000 and np.isfinite(image).all()
+
+
+def test_a_shape_that_collapses_in_float32_is_refused_naming_it(tmp_path, capsys):
+    far = BASE.replace("  - {type: rectangle, material: grey}\n",
+                       "  - {type: rectangle, material: grey}\n"
+                       "  - {type: rectangle, material: grey, transform: [{scale: 0.23}, {translate: [1.0e+7, 0, 0]}]}\n")
+    assert_input_error(capsys, [str(write_scene(tmp_path, far))], "shapes[1]", "collapse", "float32")

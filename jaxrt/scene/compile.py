@@ -34,6 +34,28 @@ from jaxrt.vocabulary import EMITTER_KINDS, ENVIRONMENT_KINDS, MIS_MODES, RR_MOD
 ACCELERATORS = ("auto", "bvh", "list")
 
 
+#: A shape narrower than this many float32 spacings at its position has collapsed:
+#: its vertices round to a handful of points and it renders as nothing.
+COLLAPSE_SPACINGS = 4
+
+
+def _check_float32_extent(desc: SceneDescription, m) -> None:
+    """Refuse a shape that float32 cannot resolve where it stands (a 0.46-wide light
+    1e7 from the origin, where float32's spacing is 1, rendered black)."""
+    if m.name == "_placeholder" or not len(m.faces):
+        return
+    v = np.asarray(m.vertices, np.float64)[np.unique(m.faces)]
+    extent = float(np.max(v.max(axis=0) - v.min(axis=0)))
+    far = float(np.max(np.abs(v)))
+    spacing = float(np.spacing(np.float32(far)))
+    if extent < COLLAPSE_SPACINGS * spacing:
+        raise SceneError(
+            f"the shape is {extent:.3g} wide at {far:.3g} from the origin, where float32 resolves only "
+            f"{spacing:.3g}: it would collapse; move the scene nearer the origin or scale it up",
+            file=desc.file or None, key=m.key or m.name,
+        )
+
+
 def compile_scene(
     desc: SceneDescription, *, leaf_size: int = DEFAULT_LEAF_SIZE, accel: str = "auto"
 ) -> CompiledScene:
@@ -71,6 +93,8 @@ def compile_scene(
                 f"unknown material {m.material!r}; defined: {', '.join(names)}", file=desc.file or None, key=m.key
             )
 
+    for m in meshes:
+        _check_float32_extent(desc, m)
     tris = np.concatenate([m.vertices[m.faces] for m in meshes]).astype(np.float32)
     if not np.isfinite(tris).all():
         raise SceneError("geometry contains NaN or infinite coordinates", file=desc.file or None, key="shapes")
