@@ -218,17 +218,22 @@ def test_power_heuristic_stays_a_partition_of_unity_for_any_beta():
     share 1/2 (a large beta once underflowed both powers to 0 and darkened the image)."""
     import jax.numpy as jnp
 
-    dens = np.array([1e-20, 1e-6, 0.3, 1.0, 1.0001, 7.0, 1e6, 1e20], np.float32)
+    # 1e-40 and 1e-44 are subnormal: XLA:CPU flushes them, and a NaN weight there once
+    # turned reverse mode's zero cotangents into NaN gradients.
+    dens = np.array([1e-44, 1e-40, 1e-20, 1e-6, 0.3, 1.0, 1.0001, 7.0, 1e6, 1e20], np.float32)
     p, q = (a.reshape(-1) for a in np.meshgrid(dens, dens))
     mode = jnp.asarray(MIS_MODES.index("power"))
     for beta in (0.5, 1.0, 2.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e6, 1e9):
         w_nee = np.asarray(strategies.mis_weight(mode, jnp.float32(beta), jnp.asarray(p), jnp.asarray(q), True))
         w_bsdf = np.asarray(strategies.mis_weight(mode, jnp.float32(beta), jnp.asarray(q), jnp.asarray(p), False))
         assert np.all(np.isfinite(w_nee)) and np.all(np.isfinite(w_bsdf)), beta
-        np.testing.assert_allclose(w_nee + w_bsdf, 1.0, rtol=2e-6, err_msg=f"beta {beta}")
-        np.testing.assert_allclose(w_nee[p == q], 0.5, rtol=1e-6)
+        # A subnormal density counts as 0 ("cannot produce the path"), so a pair of
+        # them is two lone techniques, each weight 1, under every heuristic.
+        both = np.maximum(p, q) >= np.finfo(np.float32).tiny
+        np.testing.assert_allclose((w_nee + w_bsdf)[both], 1.0, rtol=2e-6, err_msg=f"beta {beta}")
+        np.testing.assert_allclose(w_nee[(p == q) & both], 0.5, rtol=1e-6)
         if beta >= 100:  # 1.0001^1e2 is already 1.01; from 1e3 on the larger density takes nearly all
-            big = p > 1.5 * q
+            big = (p > 1.5 * q) & (p > 1e-30)
             assert np.all(w_nee[big] > 0.999), beta
 
 

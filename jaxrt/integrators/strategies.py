@@ -47,10 +47,12 @@ from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxrt.vecmath import component_max, component_sum
 from jaxrt.vocabulary import MIS_MODES, RR_MODES
 
+_SMALLEST_NORMAL = float(np.finfo(np.float32).tiny)
 _BSDF, _NEE, _UNIFORM, _BALANCE, _POWER = (MIS_MODES.index(m) for m in ("bsdf", "nee", "uniform", "balance", "power"))
 
 
@@ -73,9 +75,14 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     # right limit, where p^b and q^b would both underflow to 0 (or overflow) at a
     # large beta and the weights would stop summing to one; and both techniques of a
     # path compute the same t, so their weights sum to one within a rounding.
+    # Densities below float32's smallest normal count as 0 (XLA:CPU flushes subnormals,
+    # so a subnormal divisor would give 0/0 there; a NaN weight in a dead lane would
+    # turn reverse mode's zero cotangents into NaN).
     p_a, p_b = jnp.maximum(p_this, 0.0), jnp.maximum(p_other, 0.0)
     larger = jnp.maximum(p_a, p_b)
-    ratio = jnp.minimum(p_a, p_b) / jnp.where(larger > 0, larger, 1.0)
+    normal = larger >= _SMALLEST_NORMAL
+    tie = jnp.where(p_a == p_b, 1.0, 0.0)  # both techniques take 1 / (1 + t) at a tie: t = 1
+    ratio = jnp.where(normal, jnp.minimum(p_a, p_b) / jnp.where(normal, larger, 1.0), tie)
 
     def power(raise_to):
         t = raise_to(ratio)
