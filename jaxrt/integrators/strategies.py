@@ -78,7 +78,7 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     # Densities below float32's smallest normal count as 0 (XLA:CPU flushes subnormals,
     # so a subnormal divisor would give 0/0 there; a NaN weight in a dead lane would
     # turn reverse mode's zero cotangents into NaN).
-    p_a, p_b = jnp.maximum(p_this, 0.0), jnp.maximum(p_other, 0.0)
+    p_a, p_b = p_this, p_other  # densities: never negative
     larger = jnp.maximum(p_a, p_b)
     normal = larger >= _SMALLEST_NORMAL
     tie = jnp.where(p_a == p_b, 1.0, 0.0)  # both techniques take 1 / (1 + t) at a tie: t = 1
