@@ -110,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
         "--set", dest="overrides", action="append", type=_assignment, default=[], metavar="KEY=VALUE",
         help="override any scene key, e.g. --set camera.fov=30 --set integrator.type=normals",
     )
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--quiet", action="store_true", help="no progress bar (the final one-line 'wrote ...' summary is still printed, on stderr)")
     e = sub.add_parser(
         "experiment", help="run an estimator experiment",
         description="Render a scene under several strategies and budgets and measure error, "
@@ -136,7 +136,7 @@ def _parser() -> argparse.ArgumentParser:
         "(parameters.emitters[0].intensity.init=[1,1,1])",
     )
     f.add_argument("--out", help="results folder (default results/fit-NAME-TIMESTAMP)")
-    f.add_argument("--quiet", action="store_true", help="no progress bar")
+    f.add_argument("--quiet", action="store_true", help="no progress bar (the fitted values are still printed on stdout, and the one-line 'wrote ...' summary on stderr)")
     return parser
 
 
