@@ -228,42 +228,35 @@ def _fit(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    # A render takes Ctrl-C and SIGTERM as a flag from the first line on (importing JAX
-    # takes seconds); the other commands take them as KeyboardInterrupt.
-    stop = _StopAfterPass().__enter__()
-    previous = None
+    from jaxrt.errors import JaxrtInputError
+    from jaxrt.xla.compile_cache import enable_compile_cache
+
+    args = _parser().parse_args(argv)
+    enable_compile_cache()
     try:
-        from jaxrt.errors import JaxrtInputError
-
-        args = _parser().parse_args(argv)
-        if args.command != "render":
-            stop.__exit__()
-            if stop.stopped:
-                raise KeyboardInterrupt
-            if threading.current_thread() is threading.main_thread():
-                previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-        from jaxrt.xla.compile_cache import enable_compile_cache
-
-        enable_compile_cache()
-        try:
-            if args.command == "render":
+        if args.command == "render":
+            with _StopAfterPass() as stop:
                 return _render(args, stop)
+        # The other commands take SIGTERM as Ctrl-C, which they catch.
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+        try:
             if args.command == "experiment":
                 return _experiment(args)
             if args.command == "fit":
                 return _fit(args)
-        except JaxrtInputError as e:
-            print(f"jaxrt: error: {e}", file=sys.stderr)
-            return 2
-        return 1
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+    except JaxrtInputError as e:
+        print(f"jaxrt: error: {e}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
-        # Raised here only before the first pass could finish (loading, compiling).
+        # A render raises it here only when stopped before its first pass (loading).
         print("jaxrt: interrupted before any samples were taken; nothing was written", file=sys.stderr)
         return 130
-    finally:
-        stop.__exit__()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    return 1
 
 
 def _raise_interrupt(signum, frame):
@@ -296,7 +289,6 @@ class _StopAfterPass:
     def __exit__(self, *exc):
         for sig, handler in self.saved:
             signal.signal(sig, handler)
-        self.saved = []
         return False
 
 

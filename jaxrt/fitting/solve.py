@@ -201,7 +201,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             # Adam's state holds the loss before its update; the others' at the new point.
             at = z_before if cfg.solver == "adam" else z
             current = values(at)
-            if cfg.solver in ("levenberg-marquardt", "dogleg") or cfg.solver == "adam":
+            if cfg.solver in ("levenberg-marquardt", "dogleg", "adam"):
                 # Trust regions accept only improving steps; Adam's losses are single
                 # noisy draws, so its newest iterate stands rather than the luckiest.
                 best = (loss, current)

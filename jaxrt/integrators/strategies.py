@@ -78,15 +78,14 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     # Densities below float32's smallest normal count as 0 (XLA:CPU flushes subnormals,
     # so a subnormal divisor would give 0/0 there; a NaN weight in a dead lane would
     # turn reverse mode's zero cotangents into NaN).
-    p_a, p_b = p_this, p_other  # densities: never negative
-    larger = jnp.maximum(p_a, p_b)
+    larger = jnp.maximum(p_this, p_other)
     normal = larger >= _SMALLEST_NORMAL
-    tie = jnp.where(p_a == p_b, 1.0, 0.0)  # both techniques take 1 / (1 + t) at a tie: t = 1
-    ratio = jnp.where(normal, jnp.minimum(p_a, p_b) / jnp.where(normal, larger, 1.0), tie)
+    tie = jnp.where(p_this == p_other, 1.0, 0.0)  # both techniques take 1 / (1 + t) at a tie: t = 1
+    ratio = jnp.where(normal, jnp.minimum(p_this, p_other) / jnp.where(normal, larger, 1.0), tie)
 
     def power(raise_to):
         t = raise_to(ratio)
-        return jnp.where(p_a >= p_b, 1.0, t) / (1.0 + t)
+        return jnp.where(p_this >= p_other, 1.0, t) / (1.0 + t)
 
     # The ratio's power only under the power heuristic: XLA:CPU's pow is as costly as
     # the rest of the weight fifteen times over (0.11 against 0.007 ms for 8192

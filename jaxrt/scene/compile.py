@@ -44,7 +44,7 @@ def _check_float32_extent(desc: SceneDescription, m) -> None:
     1e7 from the origin, where float32's spacing is 1, rendered black)."""
     if m.name == "_placeholder" or not len(m.faces):
         return
-    v = np.asarray(m.vertices, np.float64)[np.unique(m.faces)]
+    v = np.asarray(m.vertices, np.float64)
     extent = float(np.max(v.max(axis=0) - v.min(axis=0)))
     far = float(np.max(np.abs(v)))
     spacing = float(np.spacing(np.float32(far)))

@@ -24,6 +24,7 @@ from jaxrt.limits import FLOAT32_MAX, MAX_INT32
 from jaxrt.scene import shapes as sh
 from jaxrt.scene.description import TextureDesc
 
+
 # --------------------------------------------------------------------------------------
 # YAML
 
@@ -175,19 +176,18 @@ def _number(
     return x
 
 
-def _int(ctx: _Ctx, v: Any, key: str, *, lo: int, hi: int | None = MAX_INT32) -> int:
-    what = (
-        "a positive integer"
-        if lo == 1 and hi in (None, MAX_INT32)
-        else (f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]")
-    )
+def _int(ctx: _Ctx, v: Any, key: str, *, lo: int, hi: int = MAX_INT32) -> int:
+    """An integer in [lo, hi]; the default bound is the device's int32."""
+    what = "a positive integer" if lo == 1 else f"an integer >= {lo}"
+    if hi != MAX_INT32:
+        what = f"an integer in [{lo}, {hi}]"
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
         extra = "; YAML reads unquoted yes/no/on/off as booleans" if isinstance(v, bool) else ""
         raise ctx.error(key, f"expected {what}, got {_describe(v)}{extra}")
-    if v < lo or (hi is not None and v > hi):
-        if hi == MAX_INT32 and v > hi:  # the default bound: the device's int32
-            what = f"an integer in [{lo}, {hi}]"
+    if v < lo:
         raise ctx.error(key, f"expected {what}, got {int(v)}")
+    if v > hi:
+        raise ctx.error(key, f"expected an integer in [{lo}, {hi}], got {int(v)}")
     return int(v)
 
 

@@ -13,13 +13,7 @@ from jaxrt.limits import MAX_INT32
 from jaxrt.scene.description import CameraDesc, FilmDesc, IntegratorDesc
 from jaxrt.scene.fields import _choice, _Ctx, _describe, _int, _mapping, _number
 from jaxrt.scene.transform_ops import _transform, _transform_op
-from jaxrt.vocabulary import (
-    ENV_SAMPLING_MODES,
-    INTEGRATOR_KINDS,
-    MIS_MODES,
-    RR_MODES,
-    SELECTION_MODES,
-)
+from jaxrt.vocabulary import ENV_SAMPLING_MODES, INTEGRATOR_KINDS, MIS_MODES, RR_MODES, SELECTION_MODES
 
 CAMERA_KEYS = ("type", "fov", "fov_axis", "near_clip", "far_clip", "transform", "look_at")
 THINLENS_KEYS = ("aperture_radius", "focus_distance", "aperture")

@@ -325,11 +325,13 @@ class _Reader:
     def check_parameters_used(self) -> None:
         """Refuse a caller's parameter the file neither declares nor uses, as Mitsuba
         does: `$sp=256` for `$spp` would otherwise render the default silently."""
-        known = self.referenced | self.declared
-        for name in sorted(self.caller_params - known):
-            close = difflib.get_close_matches(name, sorted(known), n=1)
+        known = sorted(self.referenced | self.declared)
+        unused = sorted(self.caller_params.difference(known))
+        if unused:
+            name = unused[0]
+            close = difflib.get_close_matches(name, known, n=1)
             hint = f" (did you mean ${close[0]}?)" if close else ""
-            names = ", ".join(f"${n}" for n in sorted(known)) or "none"
+            names = ", ".join(f"${n}" for n in known) or "none"
             raise SceneError(f"parameter ${name} is not used by this scene{hint}; its parameters: {names}",
                              file=self.file, key=f"${name}")
 
