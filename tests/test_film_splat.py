@@ -191,3 +191,71 @@ def test_slot_refill_splats_what_the_full_batch_schedule_splats(monkeypatch):
         f1, f2, _ = jax.jit(path_film, static_argnums=(1, 5))(cs.scene, cs.spec, key, 0, spp, slots)
         np.testing.assert_allclose(np.asarray(f1), np.asarray(first), rtol=2e-5, atol=1e-6)
         np.testing.assert_allclose(np.asarray(f2), np.asarray(second), rtol=2e-5, atol=1e-6)
+
+
+def _wide_splat_scene(stddev):
+    return jaxrt.load_scene({
+        "camera": {"fov": 50},
+        "film": {"width": 12, "height": 9, "filter": "gaussian", "filter_stddev": stddev, "filter_method": "splat"},
+        "integrator": {"type": "path", "max_depth": 2},
+        "shapes": [{"type": "rectangle", "material": {"type": "diffuse", "reflectance": 0.5}}],
+    })  # fmt: skip
+
+
+def test_a_wide_footprint_is_a_loop_that_splats_what_the_unrolled_one_does(monkeypatch):
+    """Footprints wider than UNROLLED_SPLAT_REACH are a loop (a 7 x 7 one here, on a
+    12 x 9 film, so most samples' footprints cross the border): the slot-refill
+    schedule's shifted sums and the full-batch schedule's scatter give what the
+    unrolled forms give, up to float32 summation order."""
+    from jaxrt.film import splat
+    from jaxrt.integrators import path_refill
+
+    cs = _wide_splat_scene(0.8)
+    reach = cs.spec.camera.splat_reach
+    assert reach == 3 > splat.UNROLLED_SPLAT_REACH
+    n_pix = cs.spec.width * cs.spec.height
+    rng = np.random.default_rng(5)
+    size = 3 * n_pix
+    estimates = jnp.asarray(rng.exponential(size=(size, 3)), jnp.float32)
+    film_xy = jnp.asarray(rng.uniform([0, 0], [cs.spec.width, cs.spec.height], size=(size, 2)), jnp.float32)
+    pixels = jnp.floor(film_xy[:, 1]).astype(jnp.int32) * cs.spec.width + jnp.floor(film_xy[:, 0]).astype(jnp.int32)
+    active = jnp.asarray(rng.uniform(size=size) < 0.9)
+    empty = (jnp.zeros((n_pix, 4), jnp.float32), jnp.zeros((n_pix, 7), jnp.float32))
+
+    def both():
+        items = jax.jit(path_refill._splat_items, static_argnums=1)(
+            cs.scene, cs.spec, base_key(2), jnp.int32(1), jnp.int32(5), jnp.int32(size - 9), estimates
+        )
+        scatter = jax.jit(splat.accumulate, static_argnums=1)(
+            cs.scene.camera, cs.spec.camera, *empty, pixels, film_xy, estimates, active
+        )
+        return items + scatter
+
+    looped = both()
+    monkeypatch.setattr(splat, "UNROLLED_SPLAT_REACH", reach)
+    monkeypatch.setattr(path_refill, "UNROLLED_SPLAT_REACH", reach)
+    unrolled = both()
+    assert float(looped[2][:, 3].min()) > 0  # the scatter reached every pixel
+    for a, b in zip(looped, unrolled):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+
+
+def test_the_splatting_programs_size_does_not_grow_with_the_filters_radius():
+    """Issue 28 (item 2): stddev 2 once compiled for 19 s against 10 s at 1, and 4 ran
+    out of memory; the loop's program is the same size at every wide radius."""
+    from jaxrt.progressive import lower_pass
+
+    sizes = [len(lower_pass(_wide_splat_scene(s)).as_text()) for s in (0.8, 4.0)]
+    assert abs(sizes[1] - sizes[0]) < 0.01 * sizes[0], sizes
+
+
+def test_the_loader_bounds_a_splatting_filters_radius():
+    shapes = [{"type": "rectangle", "material": {"type": "diffuse", "reflectance": 0.5}}]
+    film = {"filter": "gaussian", "filter_method": "splat", "filter_stddev": 4.0}
+    assert load_description({"camera": {}, "film": film, "shapes": shapes}).film.filter_stddev == 4.0
+    for bad in (4.01, 1000.0):
+        with pytest.raises(SceneError, match=r"film.filter_stddev.*at most 4 pixels.*filter_method: importance"):
+            load_description({"camera": {}, "film": {**film, "filter_stddev": bad}, "shapes": shapes})
+    # Filter importance sampling costs the same at any radius: no bound there.
+    wide = {**film, "filter_method": "importance", "filter_stddev": 1000.0}
+    assert load_description({"camera": {}, "film": wide, "shapes": shapes}).film.filter_stddev == 1000.0

@@ -29,15 +29,20 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from jaxrt.film.filters import GAUSSIAN_RADIUS_STDDEVS
 
-__all__ = ["FILTER_METHODS", "film_channels", "splat_reach", "filter_weight", "accumulate", "develop", "develop_jax"]
+__all__ = ["FILTER_METHODS", "UNROLLED_SPLAT_REACH", "film_channels", "splat_reach", "filter_weight", "accumulate", "develop", "develop_jax"]
 
 FILTER_METHODS = ("importance", "splat")
+
+#: Footprints up to this reach (5 x 5, the default stddev 0.5's) are unrolled into
+#: the program, where XLA fuses them; wider ones are a loop of constant program size.
+UNROLLED_SPLAT_REACH = 2
 
 
 def film_channels(camera_spec) -> tuple[int, int]:
@@ -87,19 +92,27 @@ def accumulate(
     steps = jnp.arange(-reach, reach + 1, dtype=jnp.int32)
     base = jnp.floor(film_xy).astype(jnp.int32)
     px = base[:, :1] + steps  # (n, K) pixel columns
-    py = base[:, 1:] + steps  # (n, K) pixel rows
     wx = jnp.where((px >= 0) & (px < width), filter_weight(px + 0.5 - film_xy[:, :1], stddev), 0.0)
-    wy = jnp.where((py >= 0) & (py < height), filter_weight(py + 0.5 - film_xy[:, 1:], stddev), 0.0)
-    w = wy[:, :, None] * wx[:, None, :]  # (n, K, K)
-    use = active[:, None, None] & (w > 0)
-    at = jnp.where(use, py[:, :, None] * width + px[:, None, :], n_pix).reshape(-1)
-    w = jnp.where(use, w, 0.0)[..., None]
-    value = jnp.where(active[:, None], radiance, 0.0)[:, None, None, :]
-    wl = w * value
-    first_add = jnp.concatenate([wl, w], axis=-1).reshape(-1, 4)
-    second_add = jnp.concatenate([wl * wl, w * wl, w * w], axis=-1).reshape(-1, 7)
-    return first.at[at].add(first_add, mode="drop"), second.at[at].add(second_add, mode="drop")
+    value = jnp.where(active[:, None], radiance, 0.0)
 
+    def add_rows(films, py):
+        """Splat onto the footprint's rows `py` ((n, R) pixel rows)."""
+        wy = jnp.where((py >= 0) & (py < height), filter_weight(py + 0.5 - film_xy[:, 1:], stddev), 0.0)
+        w = wy[:, :, None] * wx[:, None, :]  # (n, R, K)
+        use = active[:, None, None] & (w > 0)
+        at = jnp.where(use, py[:, :, None] * width + px[:, None, :], n_pix).reshape(-1)
+        w = jnp.where(use, w, 0.0)[..., None]
+        wl = w * value[:, None, None, :]
+        first_add = jnp.concatenate([wl, w], axis=-1).reshape(-1, 4)
+        second_add = jnp.concatenate([wl * wl, w * wl, w * w], axis=-1).reshape(-1, 7)
+        return films[0].at[at].add(first_add, mode="drop"), films[1].at[at].add(second_add, mode="drop")
+
+    if reach <= UNROLLED_SPLAT_REACH:
+        return add_rows((first, second), base[:, 1:] + steps)
+    # A wide footprint row by row: memory and program size do not grow with its area.
+    return jax.lax.fori_loop(
+        -reach, reach + 1, lambda dy, films: add_rows(films, base[:, 1:] + dy), (first, second)
+    )
 
 def develop(
     first: np.ndarray, second: np.ndarray, spp: int, camera_spec

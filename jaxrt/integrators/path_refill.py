@@ -39,7 +39,7 @@ from jax import lax
 
 from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
-from jaxrt.film.splat import accumulate, film_channels, filter_weight
+from jaxrt.film.splat import UNROLLED_SPLAT_REACH, accumulate, film_channels, filter_weight
 from jaxrt.integrators.path import PathState, Tracer, path_vertex
 from jaxrt.sampling.rng import Streams
 from jaxrt.scene.types import Scene, SceneSpec
@@ -160,22 +160,36 @@ def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, esti
     # As buffers, and each channel its own sum: otherwise XLA redoes the integer
     # divisions and the weights for every channel of every offset.
     src_l, src_wx, src_wy, t_col, t_row = materialize((src_l, src_wx, src_wy, t_col, t_row))
-    sw = sww = jnp.zeros(n_t)
-    swl, swwl, swwll = ([jnp.zeros(n_t)] * 3 for _ in range(3))
-    for dy in range(-reach, reach + 1):
-        row_ok = (t_row - dy >= 0) & (t_row - dy < height)
-        for dx in range(-reach, reach + 1):
-            ok = row_ok & (t_col - dx >= 0) & (t_col - dx < width)
-            at = far - (dy * width + dx)
-            lo = slice(at, at + n_t)
-            w = jnp.where(ok, src_wx[dx + reach, lo] * src_wy[dy + reach, lo], 0.0)
-            sw = sw + w
-            sww = sww + w * w
-            for c in range(3):
-                wl = w * src_l[c, lo]
-                swl[c] = swl[c] + wl
-                swwl[c] = swwl[c] + w * wl
-                swwll[c] = swwll[c] + wl * wl
+    def add_offset(sums, dy, dx):
+        sw, sww, swl, swwl, swwll = sums
+        ok = (t_row - dy >= 0) & (t_row - dy < height) & (t_col - dx >= 0) & (t_col - dx < width)
+        at = far - (dy * width + dx)
+        if isinstance(at, int):
+            shifted = lambda a: a[..., at : at + n_t]  # noqa: E731
+        else:
+            shifted = lambda a: lax.dynamic_slice_in_dim(a, at, n_t, axis=-1)  # noqa: E731
+        w = jnp.where(ok, shifted(src_wx[dx + reach]) * shifted(src_wy[dy + reach]), 0.0)
+        wl = [w * shifted(src_l[c]) for c in range(3)]
+        return (
+            sw + w, sww + w * w,
+            tuple(a + b for a, b in zip(swl, wl)),
+            tuple(a + w * b for a, b in zip(swwl, wl)),
+            tuple(a + b * b for a, b in zip(swwll, wl)),
+        )  # fmt: skip
+
+    zero = jnp.zeros(n_t)
+    sums = (zero, zero, (zero,) * 3, (zero,) * 3, (zero,) * 3)
+    if reach <= UNROLLED_SPLAT_REACH:
+        for dy in range(-reach, reach + 1):
+            for dx in range(-reach, reach + 1):
+                sums = add_offset(sums, dy, dx)
+    else:
+        # A wide footprint is a loop, so the program does not grow with the filter's radius.
+        k_side = 2 * reach + 1
+        sums = lax.fori_loop(
+            0, k_side * k_side, lambda o, acc: add_offset(acc, o // k_side - reach, o % k_side - reach), sums
+        )
+    sw, sww, swl, swwl, swwll = (list(x) if isinstance(x, tuple) else x for x in sums)
     first_sum = jnp.stack(swl + [sw], axis=-1)
     second_sum = jnp.stack(swwll + swwl + [sww], axis=-1)
     at = jnp.where(target >= 0, t_pix, n_pix)  # out of range: dropped

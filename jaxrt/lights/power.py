@@ -73,7 +73,13 @@ def _area_and_sphere_power(emitters, geometry, radius):
         n_spheres = int(np.shape(emitters.sphere_radius)[0])
         sphere_power = np.bincount(owner[owner >= 0], weights=power[owner >= 0], minlength=n_spheres)
         out["sphere"] = (np.arange(n_spheres), sphere_power)
-    emissive = np.flatnonzero(np.any(radiance > 0, axis=-1) & (areas > 0) & (owner < 0))
+    # An emitter of zero radiance keeps its slots (of weight 0), so that setting a
+    # radiance to zero changes no array's shape and no compiled program.
+    if getattr(emitters, "area_emitter", None) is not None:
+        is_emitter = np.asarray(emitters.area_emitter) >= 0
+    else:
+        is_emitter = np.any(radiance > 0, axis=-1)
+    emissive = np.flatnonzero(is_emitter & (areas > 0) & (owner < 0))
     if emissive.size:
         out["area"] = (emissive, power[emissive])
     return out

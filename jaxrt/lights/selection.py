@@ -250,8 +250,9 @@ def build_light_table(
         dist = build_discrete(w)
         if counts["spot"]:
             others = np.flatnonzero(kind != SPOT)
-            if others.size and w[others].sum() > 0:
-                dist_other = build_discrete(w[others])
+            if others.size:
+                # Lights all of zero power still get a table: a value never changes the program.
+                dist_other = build_discrete(w[others] if w[others].sum() > 0 else np.ones(others.size))
                 other_slots = jnp.asarray(others, jnp.int32)
     return LightTable(
         kind=jnp.asarray(kind, jnp.int32),

@@ -49,13 +49,14 @@ class DiscreteDistribution:
 
     - `pmf`: (m,) float32 probabilities, summing to 1 (zero for zero weights).
     - `cdf`: (m,) float32 inclusive cumulative sum of `pmf`, with ``cdf[-1] == 1``.
-    - `last`: static Python int, index of the last entry of positive weight (where
-      ``u == 1`` lands).
+    - `last`: int32 scalar, index of the last entry of positive weight (where
+      ``u == 1`` lands); an array, not a static value, so that a weight changed to
+      zero keeps the compiled program.
     """
 
     pmf: Float[Array, " m"]
     cdf: Float[Array, " m"]
-    last: int = dataclasses.field(metadata=dict(static=True))
+    last: Int[Array, ""]
 
     @property
     def size(self) -> int:
@@ -92,7 +93,7 @@ def build_discrete(weights: ArrayLike) -> DiscreteDistribution:
     last = int(np.flatnonzero(w > 0)[-1])
     cdf[last:] = 1.0
     return DiscreteDistribution(
-        pmf=jnp.asarray(pmf, jnp.float32), cdf=jnp.asarray(cdf, jnp.float32), last=last
+        pmf=jnp.asarray(pmf, jnp.float32), cdf=jnp.asarray(cdf, jnp.float32), last=jnp.int32(last)
     )
 
 
@@ -115,7 +116,7 @@ def sample_discrete(
     # First i with cdf[i] > u; a zero-weight entry repeats its predecessor's cdf, so it
     # is never the first.
     index = jnp.searchsorted(dist.cdf, u, side="right").astype(jnp.int32)
-    index = jnp.minimum(index, jnp.int32(dist.last))
+    index = jnp.minimum(index, dist.last)
     upper = dist.cdf[index]
     lower = jnp.where(index > 0, dist.cdf[jnp.maximum(index - 1, 0)], jnp.float32(0))
     width = upper - lower

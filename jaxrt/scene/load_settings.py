@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxrt.limits import MAX_INT32
+from jaxrt.limits import MAX_INT32, MAX_SPLAT_STDDEV
 from jaxrt.scene.description import CameraDesc, FilmDesc, IntegratorDesc
 from jaxrt.scene.fields import _choice, _Ctx, _describe, _int, _mapping, _number
 from jaxrt.scene.transform_ops import _transform, _transform_op
@@ -95,14 +95,22 @@ def parse_film(ctx: _Ctx, v: Any) -> FilmDesc:
     if width * height > MAX_INT32:
         raise ctx.error("film", f"a film of {width} x {height} pixels has more than {MAX_INT32} pixels, "
                                 "the most a pixel index can count")
+    stddev = _number(ctx, v.get("filter_stddev", 0.5), "film.filter_stddev", lo=0.0, lo_open=True)
+    # With the box filter both methods are the same estimator (accepted, no effect).
+    method = _choice(ctx, v.get("filter_method", "importance"), "film.filter_method", ("importance", "splat"))
+    if filt == "gaussian" and method == "splat" and stddev > MAX_SPLAT_STDDEV:
+        raise ctx.error(
+            "film.filter_stddev",
+            f"a splatting film takes a Gaussian of at most {MAX_SPLAT_STDDEV:g} pixels (radius "
+            f"{4 * MAX_SPLAT_STDDEV:g}), got {stddev:g}; use filter_method: importance for wider ones",
+        )
     return FilmDesc(
         width=width,
         height=height,
         spp=_int(ctx, v.get("spp", 16), "film.spp", lo=1),
         filter=filt,
-        filter_stddev=_number(ctx, v.get("filter_stddev", 0.5), "film.filter_stddev", lo=0.0, lo_open=True),
-        # With the box filter both methods are the same estimator (accepted, no effect).
-        filter_method=_choice(ctx, v.get("filter_method", "importance"), "film.filter_method", ("importance", "splat")),
+        filter_stddev=stddev,
+        filter_method=method,
     )
 
 
