@@ -48,9 +48,14 @@ def save_image(
     gamma: float = 2.2,
 ) -> None:
     """Write a :class:`~jaxrt.progressive.RenderResult`: EXR (linear float32, with spp,
-    seed, timings and the scene in its header) or PNG, encoded by `transfer`
-    (``"srgb"``: the IEC 61966-2-1 piecewise curve; ``"gamma"``: x^(1/`gamma`);
-    ``"linear"``: none) after `exposure` in stops."""
+    seed, timings and the scene in its header, and the per-pixel variance of the
+    estimate as a second layer, ``variance.R/G/B``, NaN at 1 spp where it is
+    unknown), Radiance HDR, or PNG, encoded by `transfer` (``"srgb"``: the IEC
+    61966-2-1 piecewise curve; ``"gamma"``: x^(1/`gamma`); ``"linear"``: none) after
+    `exposure` in stops."""
 
     meta = dict(result.metadata(), scene=str(scene_file))
-    write_image(path, result.image, meta, exposure=exposure, transfer=transfer, gamma=gamma)
+    write_image(
+        path, result.image, meta, extra_channels={"variance": result.variance},
+        exposure=exposure, transfer=transfer, gamma=gamma,
+    )  # fmt: skip

@@ -108,7 +108,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--gamma", type=_positive_float, default=2.2, help="exponent for --transfer gamma (default 2.2)")
     r.add_argument(
         "--set", dest="overrides", action="append", type=_assignment, default=[], metavar="KEY=VALUE",
-        help="override any scene key, e.g. --set camera.fov=30 --set integrator.type=normals",
+        help="override any scene key (KEY=null removes it), e.g. --set camera.fov=30 --set integrator.type=normals",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar (the final one-line 'wrote ...' summary is still printed, on stderr)")
     e = sub.add_parser(

@@ -117,6 +117,15 @@ def test_render_writes_exr_with_metadata(tmp_path, capsys):
     assert meta["seed"] == 3
     assert isinstance(meta["render_time_s"], float) and meta["render_time_s"] >= 0
     assert meta["scene"] == str(scene)
+    # The variance of the estimate travels as a second layer (as Mitsuba's moment
+    # integrator's does), equal to the API's for the same seed.
+    import jaxrt
+    from jaxrt.image_io import read_exr_channels
+
+    expected = jaxrt.render(jaxrt.load_scene(scene), seed=3, progress=False)
+    variance = read_exr_channels(out)["variance"]
+    assert variance.shape == (8, 8, 3) and variance.max() > 0
+    np.testing.assert_array_equal(variance, expected.variance.astype(np.float32))
 
 
 def test_render_writes_png(tmp_path, capsys):

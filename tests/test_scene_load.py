@@ -319,6 +319,37 @@ def test_overrides_replace_values_before_validation(tmp_path):
     assert info.value.key == "film.spp"
 
 
+def test_a_null_override_removes_a_key_or_a_list_item(tmp_path):
+    """``--set KEY=null`` (issue 28, item 16): the key goes (its default returns), a
+    list item goes and later ones move up; removing what is not there is an error."""
+    shapes = [{"type": "rectangle", "material": "grey"}, {"type": "cube", "material": "grey"}]
+    path = write(tmp_path, minimal(film={"width": 32, "height": 8}, integrator={"type": "path", "max_depth": 3}, shapes=shapes))
+    assert load_description(path).film.width == 32
+    scene = load_description(path, overrides={"film.width": None, "shapes[0]": None, "integrator.max_depth": None})
+    assert scene.film.width == 256 and scene.film.height == 8  # the documented default
+    assert len(scene.meshes) == 1 and len(scene.meshes[0].faces) == 12  # the cube moved up
+    assert scene.integrator.params["max_depth"] == 8
+    with pytest.raises(SceneError, match="no such key to remove") as info:
+        load_description(path, overrides={"film.nosuch": None})
+    assert info.value.key == "film.nosuch"
+    with pytest.raises(SceneError, match=r"no list item \[2\]"):
+        load_description(path, overrides={"shapes[2]": None})
+
+
+def test_switching_the_integrators_type_drops_the_files_keys_of_the_old_type(tmp_path):
+    """``--set integrator.type=normals`` on a path-traced scene once failed with
+    "unknown key 'max_depth'" (issue 28, item 11); a key the overrides set
+    themselves is still refused, with the type it was refused for."""
+    path = write(tmp_path, minimal(integrator={"type": "path", "max_depth": 3, "rr": "off"}))
+    assert load_description(path, overrides={"integrator.type": "normals"}).integrator.kind == "normals"
+    assert load_description(path, overrides={"integrator.type": "ao"}).integrator.params == {"distance": np.inf}
+    with pytest.raises(SceneError, match="unknown key 'max_depth'.*for type 'ao'") as info:
+        load_description(path, overrides={"integrator.type": "ao", "integrator.max_depth": 3})
+    assert info.value.key == "integrator.max_depth"
+    # In the file itself a key of another type is still an error.
+    load_error(write(tmp_path, minimal(integrator={"type": "ao", "max_depth": 3}), "bad.yaml"), "integrator.max_depth", "for type 'ao'")
+
+
 # --------------------------------------------------------------------------------------
 # built-in shapes, transforms and orientation
 

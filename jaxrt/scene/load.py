@@ -27,7 +27,7 @@ from jaxrt.errors import SceneError
 from jaxrt.scene.description import SceneDescription
 from jaxrt.scene.fields import _Ctx, _describe, _join, _list, _mapping, _parse_yaml
 from jaxrt.scene.load_emitters import parse_emitter
-from jaxrt.scene.load_settings import parse_camera, parse_film, parse_integrator
+from jaxrt.scene.load_settings import INTEGRATOR_KEYS, parse_camera, parse_film, parse_integrator
 from jaxrt.scene.load_shapes import parse_shape
 from jaxrt.scene.material_params import CONDUCTORS, IOR_NAMES, _materials
 from jaxrt.vocabulary import ENVIRONMENT_KINDS
@@ -61,7 +61,12 @@ def _apply_override(ctx: _Ctx, raw: dict, path: str, value: Any) -> None:
                 path, f"override path does not exist in the scene ('{tok}' is not inside a mapping)"
             )
         if i == len(tokens) - 1:
-            node[tok] = value
+            if value is None:  # null removes the key or list item (no key takes null)
+                if isinstance(tok, str) and tok not in node:
+                    raise ctx.error(path, "there is no such key to remove (null removes a key or list item)")
+                del node[tok]
+            else:
+                node[tok] = value
         else:
             if isinstance(tok, str) and tok not in node:
                 node[tok] = {}
@@ -83,8 +88,9 @@ def load_description(
     - `base_dir`: folder that relative paths (meshes, textures) resolve against;
       defaults to the scene file's folder, or the current directory for a mapping.
     - `overrides`: ``{"film.spp": 64, "shapes[2].material": "gold", ...}``: values set
-      at dotted key paths before validation (missing mappings are created; list items
-      must exist). Values are validated like file content.
+      at dotted key paths before validation, in order (missing mappings are created;
+      list items must exist). ``None`` (``--set KEY=null``) removes the key or the
+      list item, and later items move up. Values are validated like file content.
 
     **Returns:** a :class:`SceneDescription` with world-space geometry.
 
@@ -136,6 +142,19 @@ def _load_mitsuba(path: Path, base_dir, overrides) -> SceneDescription:
     return dataclasses.replace(desc, ids=ids)
 
 
+def _drop_other_integrators_keys(raw: dict, file_integrator: dict, overrides: dict) -> None:
+    """``--set integrator.type=normals`` on a path-traced scene: the file's keys the
+    new type does not take (``max_depth``) go; keys the overrides set stay, to be
+    refused if the new type does not take them."""
+    new_type = overrides.get("integrator.type")
+    integrator = raw.get("integrator")
+    if new_type not in INTEGRATOR_KEYS or new_type == file_integrator.get("type") or not isinstance(integrator, dict):
+        return
+    for k in list(integrator):
+        if k in file_integrator and k not in INTEGRATOR_KEYS[new_type] and f"integrator.{k}" not in overrides:
+            del integrator[k]
+
+
 def _load_mapping(ctx: _Ctx, raw: Any, abs_file: str, overrides) -> SceneDescription:
     if not isinstance(raw, dict):
         raise ctx.error(
@@ -143,8 +162,12 @@ def _load_mapping(ctx: _Ctx, raw: Any, abs_file: str, overrides) -> SceneDescrip
             f"the top level of a scene must be a mapping with keys {', '.join(TOP_KEYS)}, "
             f"got {_describe(raw)}",
         )
-    for key, value in (overrides or {}).items():
-        _apply_override(ctx, raw, str(key), value)
+    overrides = {str(k): v for k, v in (overrides or {}).items()}
+    file_integrator = raw.get("integrator")
+    file_integrator = dict(file_integrator) if isinstance(file_integrator, Mapping) else {}
+    for key, value in overrides.items():
+        _apply_override(ctx, raw, key, value)
+    _drop_other_integrators_keys(raw, file_integrator, overrides)
     raw = _mapping(ctx, raw, "", TOP_KEYS, ("camera", "shapes"))
 
     camera = parse_camera(ctx, raw["camera"])

@@ -114,12 +114,21 @@ def parse_film(ctx: _Ctx, v: Any) -> FilmDesc:
     )
 
 
+#: The keys each integrator type takes.
+INTEGRATOR_KEYS = {
+    "ao": ("type", "distance"),
+    "path": ("type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling"),
+    "normals": ("type",),
+}
+
+
 def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
     if not isinstance(v, Mapping):
         raise ctx.error("integrator", f"expected a mapping, got {_describe(v)}")
     kind = _choice(ctx, v.get("type", "ao"), "integrator.type", INTEGRATOR_KINDS)
+    hint = f" for type '{kind}'"
     if kind == "ao":
-        v = _mapping(ctx, v, "integrator", ("type", "distance"))
+        v = _mapping(ctx, v, "integrator", INTEGRATOR_KEYS["ao"], hint=hint)
         distance = _number(
             ctx,
             v.get("distance", math.inf),
@@ -130,12 +139,7 @@ def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
         )
         return IntegratorDesc("ao", {"distance": distance})
     if kind == "path":
-        v = _mapping(
-            ctx,
-            v,
-            "integrator",
-            ("type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling"),
-        )
+        v = _mapping(ctx, v, "integrator", INTEGRATOR_KEYS["path"], hint=hint)
         return IntegratorDesc(
             "path",
             {
@@ -153,5 +157,5 @@ def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
                 ),
             },
         )
-    _mapping(ctx, v, "integrator", ("type",))
+    _mapping(ctx, v, "integrator", INTEGRATOR_KEYS["normals"], hint=hint)
     return IntegratorDesc("normals", {})
