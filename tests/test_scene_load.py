@@ -822,6 +822,26 @@ def test_unreadable_mesh_file(tmp_path):
     )
 
 
+@pytest.mark.parametrize(
+    "face, fragments",
+    [
+        ("f 1 2 7", ("line 5: face index 7 names no vertex", "the file has 4")),
+        ("f 1 2 -9", ("line 5: face index -9", "expected -4..-1")),
+        ("f 1 2 0", ("line 5: face index 0", "start at 1")),  # trimesh took 0 as the last vertex
+        ("f 1 2 x", ("line 5: face index 'x' is not an integer",)),
+    ],
+)
+def test_an_obj_face_index_that_names_no_vertex_names_its_line(tmp_path, face, fragments):
+    """Issue 28 (item 11): trimesh reported its own 0-based IndexError."""
+    (tmp_path / "bad.obj").write_text(f"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n{face}\n")
+    load_error(write(tmp_path, mesh_scene("bad.obj")), "shapes[0].file", "bad.obj", *fragments)
+
+
+def test_an_obj_face_may_name_a_vertex_defined_after_it(tmp_path):
+    (tmp_path / "ahead.obj").write_text("f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    assert len(load_description(write(tmp_path, mesh_scene("ahead.obj"))).meshes[0].faces) == 1
+
+
 def test_unsupported_mesh_extension(tmp_path):
     (tmp_path / "tet.xyz").write_text("0 0 0\n")
     load_error(

@@ -134,6 +134,33 @@ def _one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
+def _obj_face_index_problem(path: Path) -> str | None:
+    """The first face index of an OBJ file that names no vertex, as a message (trimesh
+    reports an IndexError of 0-based indices, and maps index 0 to the last vertex)."""
+    vertices, ahead = 0, []  # ahead: indices past the vertices read so far (checked at the end)
+    with open(path, "rb") as f:
+        for number, line in enumerate(f, 1):
+            if line.startswith(b"v "):
+                vertices += 1
+            elif line.startswith(b"f "):
+                for token in line.split()[1:]:
+                    head = token.split(b"/", 1)[0]
+                    try:
+                        index = int(head)
+                    except ValueError:
+                        return f"line {number}: face index {head.decode(errors='replace')!r} is not an integer"
+                    if index > vertices:
+                        ahead.append((number, index))
+                    elif index == 0 or index < -vertices:  # negative: counted back from here
+                        return f"line {number}: face index {index} names no vertex (OBJ indices start at 1)" + (
+                            f"; expected -{vertices}..-1 counting back" if index < 0 else ""
+                        )
+    for number, index in ahead:
+        if index > vertices:
+            return f"line {number}: face index {index} names no vertex; the file has {vertices}"
+    return None
+
+
 def read_mesh_file(path: str | Path) -> MeshArrays:
     """Read an OBJ / PLY / GLB / glTF file with trimesh, without merging vertices.
 
@@ -159,6 +186,11 @@ def read_mesh_file(path: str | Path) -> MeshArrays:
             f.read(1)
     except OSError as e:
         raise MeshFileError(f"mesh file {path} cannot be read: {_one_line(e)}") from e
+
+    if ext == ".obj":
+        problem = _obj_face_index_problem(path)
+        if problem:
+            raise MeshFileError(f"mesh file {path}: {problem}")
 
     import trimesh
 
