@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.camera import sample_film_positions, sample_primary_rays
+from jaxrt.film.memory import check_film_fits
 from jaxrt.film.splat import accumulate, develop, develop_jax, film_channels
 from jaxrt.integrators import INTEGRATORS, path_refill
 from jaxrt.integrators.path_refill import path_film, samples_per_call
@@ -250,6 +251,7 @@ def render(
     spp = scene.description.film.spp if spp is None else int(spp)
     if spp < 1:
         raise ValueError(f"spp must be >= 1, got {spp}")
+    check_film_fits(spec.camera, file=scene.description.file or None)
     n = spec.width * spec.height
     key = base_key(seed)
     total, total_sq = _empty_films(spec)

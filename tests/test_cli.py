@@ -421,3 +421,21 @@ def test_a_shape_that_collapses_in_float32_is_refused_naming_it(tmp_path, capsys
                        "  - {type: rectangle, material: grey}\n"
                        "  - {type: rectangle, material: grey, transform: [{scale: 0.23}, {translate: [1.0e+7, 0, 0]}]}\n")
     assert_input_error(capsys, [str(write_scene(tmp_path, far))], "shapes[1]", "collapse", "float32")
+
+
+def test_a_film_larger_than_the_memory_is_refused_before_rendering(tmp_path, capsys, monkeypatch):
+    """Issue 28 (item 7): 100000 x 100000 once failed in XLA's allocator with a
+    traceback; the message gives the film's need against what the machine has."""
+    import jaxrt
+    from jaxrt.film import memory
+
+    scene = write_scene(tmp_path)
+    spec = jaxrt.load_scene(scene).spec.camera
+    need = memory.film_bytes(spec)
+    assert need == memory.FILM_COPIES * 4 * (3 + 3) * 8 * 8
+    monkeypatch.setattr(memory, "available_bytes", lambda: need - 1)
+    out = tmp_path / "big.exr"
+    assert_input_error(capsys, [str(scene), "--out", str(out)], "scene.yaml: film: a 8 x 8 film needs about", "available")
+    assert not out.exists()
+    monkeypatch.setattr(memory, "available_bytes", lambda: need)
+    assert run(capsys, str(scene), "--out", str(out), "--quiet")[0] == 0
