@@ -140,6 +140,9 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+SCENE_EXTENSIONS = (".yaml", ".yml", ".xml")
+
+
 def _check_writable(out: Path) -> None:
     """Refuse an output the render could not be written to, before rendering."""
     import tempfile
@@ -163,6 +166,13 @@ def _render(args, stop: _StopAfterPass) -> int:
     from jaxrt.errors import JaxrtInputError
 
     out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".exr")
+    if Path(args.scene).suffix.lower() not in SCENE_EXTENSIONS:
+        raise JaxrtInputError(
+            f"unsupported scene format {Path(args.scene).suffix!r}; expected a YAML scene (.yaml, .yml) "
+            "or a Mitsuba 3 scene (.xml)", file=args.scene,
+        )  # fmt: skip
+    if out.is_dir():
+        raise JaxrtInputError(f"{out} is a folder; give an image file name", key="--out")
     if out.suffix.lower() not in (".exr", ".png"):
         raise JaxrtInputError(
             f"unsupported output format {out.suffix!r} for {out}; use .exr or .png", key="--out"
@@ -235,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     enable_compile_cache()
     try:
         if args.command == "render":
-            with _StopAfterPass() as stop:
+            with _StopAfterPass(exiting=argv is None) as stop:
                 return _render(args, stop)
         # The other commands take SIGTERM as Ctrl-C, which they catch.
         previous = None
@@ -269,8 +279,9 @@ class _StopAfterPass:
     traceback.  The render checks the flag after each pass (it stops there and the
     image is written), and further signals only set it again, so writing finishes."""
 
-    def __init__(self):
+    def __init__(self, exiting: bool = False):
         self.stopped = False
+        self.exiting = exiting  # the process exits after the render (the console script)
         self.saved = []
 
     def __enter__(self):
@@ -288,7 +299,10 @@ class _StopAfterPass:
 
     def __exit__(self, *exc):
         for sig, handler in self.saved:
-            signal.signal(sig, handler)
+            # A process that is stopping ignores later signals: the handler put back
+            # (Python's finalisation puts back the default too) would kill it with
+            # the image written, exit -2 instead of 130.
+            signal.signal(sig, signal.SIG_IGN if self.stopped and self.exiting else handler)
         return False
 
 

@@ -49,6 +49,15 @@ class _StrictLoader(yaml.SafeLoader):
                 seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep=deep)
+        except ValueError as e:  # a value of a known type that is not one: 2001-13-01, a 5000-digit int
+            kind = node.tag.rpartition(":")[2]
+            raise yaml.constructor.ConstructorError(
+                None, None, f"cannot read {_describe(node.value)} as a YAML {kind} ({str(e).split(';')[0]})", node.start_mark
+            ) from e
+
 
 def _parse_yaml(text: str, file: str) -> Any:
     try:
@@ -92,6 +101,8 @@ def _describe(v: Any) -> str:
         return f"a boolean ({'true' if v else 'false'})"
     if isinstance(v, str):
         return repr(v if len(v) <= 40 else v[:37] + "...")
+    if isinstance(v, numbers.Integral) and abs(int(v)) >= 10**40:
+        return "an integer with more than 40 digits"  # repr fails past 4300 digits
     if isinstance(v, numbers.Number):
         return repr(v.item() if isinstance(v, np.generic) else v)
     if isinstance(v, Mapping):
@@ -105,7 +116,9 @@ def _describe(v: Any) -> str:
 
 
 def _suggest(word: str, choices: Sequence[str]) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
@@ -155,7 +168,12 @@ def _number(
         )
     x = None
     if isinstance(v, numbers.Real):
-        x = float(v)
+        try:
+            x = float(v)
+        except OverflowError:  # an integer past float64's range
+            raise ctx.error(
+                key, f"expected a number within float32's range (|x| <= {FLOAT32_MAX:.4g}), got {_describe(v)}"
+            ) from None
     elif isinstance(v, str):
         # PyYAML (YAML 1.1) reads 1e-4 and inf as strings; accept numeric spellings.
         try:
@@ -185,9 +203,9 @@ def _int(ctx: _Ctx, v: Any, key: str, *, lo: int, hi: int = MAX_INT32) -> int:
         extra = "; YAML reads unquoted yes/no/on/off as booleans" if isinstance(v, bool) else ""
         raise ctx.error(key, f"expected {what}, got {_describe(v)}{extra}")
     if v < lo:
-        raise ctx.error(key, f"expected {what}, got {int(v)}")
+        raise ctx.error(key, f"expected {what}, got {_describe(v)}")
     if v > hi:
-        raise ctx.error(key, f"expected an integer in [{lo}, {hi}], got {int(v)}")
+        raise ctx.error(key, f"expected an integer in [{lo}, {hi}], got {_describe(v)}")
     return int(v)
 
 
@@ -224,10 +242,10 @@ def _vec3(ctx: _Ctx, v: Any, key: str, *, nonzero: bool = False) -> np.ndarray:
     return out
 
 
-def _rgb(ctx: _Ctx, v: Any, key: str) -> np.ndarray:
-    """A scalar (grey) or a list of 3 non-negative finite numbers."""
+def _rgb(ctx: _Ctx, v: Any, key: str, hi: float | None = None) -> np.ndarray:
+    """A scalar (grey) or a list of 3 non-negative finite numbers (at most `hi`)."""
     if isinstance(v, (numbers.Real, str)) and not isinstance(v, (bool, np.bool_)):
-        return np.full(3, _number(ctx, v, key, lo=0.0))
+        return np.full(3, _number(ctx, v, key, lo=0.0, hi=hi))
     if isinstance(v, (bool, np.bool_)):
         _number(ctx, v, key)  # raises with the boolean hint
     items = _list(ctx, v, key, "an RGB value (a number or a list of 3 numbers)")
@@ -235,7 +253,7 @@ def _rgb(ctx: _Ctx, v: Any, key: str) -> np.ndarray:
         raise ctx.error(
             key, f"expected an RGB value (a number or a list of 3 numbers), got {_describe(v)}"
         )
-    return np.array([_number(ctx, x, f"{key}[{j}]", lo=0.0) for j, x in enumerate(items)])
+    return np.array([_number(ctx, x, f"{key}[{j}]", lo=0.0, hi=hi) for j, x in enumerate(items)])
 
 
 def _path(ctx: _Ctx, v: Any, key: str) -> Path:

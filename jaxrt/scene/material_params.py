@@ -96,7 +96,8 @@ def _texture(ctx: _Ctx, v: Mapping, key: str) -> TextureDesc:
 
 
 def _reflectance(ctx: _Ctx, v: Any, key: str) -> np.ndarray | TextureDesc:
-    return _texture(ctx, v, key) if isinstance(v, Mapping) else _rgb(ctx, v, key)
+    # An albedo above 1 creates energy: refused rather than rendered as a brighter image.
+    return _texture(ctx, v, key) if isinstance(v, Mapping) else _rgb(ctx, v, key, hi=1.0)
 
 
 def _ior(ctx: _Ctx, v: Any, key: str) -> float:
