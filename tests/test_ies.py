@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from jaxrt.errors import JaxrtInputError
-from jaxrt.lights.ies import candela_local, ies_flux, ies_table, normalize_to_flux, parse_ies
+from jaxrt.lights.ies import azimuthal_mean, candela_local, ies_flux, ies_table, normalize_to_flux, parse_ies
 
 DATA = Path(__file__).resolve().parents[1] / "scenes" / "lights" / "ies"
 
@@ -229,6 +229,21 @@ def test_flux_matches_quadrature_of_the_lookup(name):
     values = _lookup(p, cc, gg).astype(np.float64)
     quad = np.sum(values * np.sin(np.radians(gg))) * math.radians(360.0 / n_c) * math.radians(180.0 / n_g)
     assert quad == pytest.approx(ies_flux(p), rel=5e-3)
+
+
+@pytest.mark.parametrize("name", ["luxcore_ASA_15M_R2.ies", "rprsdk_ies_light_1.ies"])
+def test_azimuthal_mean_is_the_lookups_mean_over_c_and_integrates_to_the_flux(name):
+    # A spot's power integrates this mean times its falloff (jaxrt.lights.spot).
+    p = _profile(name)
+    table = ies_table(p)
+    gamma = np.linspace(0.0, 180.0, 7201)
+    mean = azimuthal_mean(table, gamma)
+    flux = 2 * math.pi * np.trapezoid(mean * np.sin(np.radians(gamma)), np.radians(gamma))
+    assert flux == pytest.approx(ies_flux(p), rel=1e-4)
+    c = (np.arange(2880) + 0.5) * 360.0 / 2880
+    g = np.array([3.3, 41.0, 89.9])
+    cc, gg = np.meshgrid(c, g, indexing="ij")
+    np.testing.assert_allclose(_lookup(p, cc, gg).mean(axis=0), azimuthal_mean(table, g), rtol=1e-4, atol=1e-3)
 
 
 def test_normalize_to_flux():

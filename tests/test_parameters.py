@@ -200,7 +200,8 @@ def test_derivative_matches_central_differences(scene, derivatives, name):
 
 LIGHTS = Path(__file__).resolve().parents[1] / "scenes" / "lights"
 # Profiled and textured lights, a skybox and a rough plastic, NEE only at depth 2 (as
-# SCENE).  The IES light and the projector aim at the floor, inside their profiles.
+# SCENE).  The IES lights and the projector aim at the floor, inside their profiles
+# (the profiled spot's cone covers the visible floor, as SCENE's spot).
 SCENE_PROFILED = {
     **SCENE,
     "materials": {"coat": {"type": "plastic", "reflectance": [0.5, 0.4, 0.3], "roughness": 0.25}},
@@ -211,10 +212,14 @@ SCENE_PROFILED = {
         {"type": "projector", "position": [0, 1.6, 1.2], "direction": [0, -1, -0.6], "up": [0, 0, -1], "fov": 70,
          "intensity": 3, "image": str(LIGHTS / "gobo" / "rprsdk_textest.png")},
         {"type": "skybox", "folder": str(LIGHTS / "cubemap"), "scale": [0.3, 0.25, 0.2]},
+        {"type": "spot", "position": [-0.2, 1.8, 0.3], "direction": [0.1, -1, 0.05], "intensity": [0.003, 0.002, 0.002],
+         "inner_angle": 20, "outer_angle": 75, "ies": str(LIGHTS / "ies" / "arnoldusd_bega_50804K3.ies"),
+         "ies_rotation": 20},
     ],
 }
 NAMES_PROFILED = ["emitters[0].position", "emitters[0].intensity", "emitters[1].intensity", "emitters[2].scale",
-                  "materials.coat.reflectance", "materials.coat.roughness"]
+                  "emitters[3].position", "emitters[3].direction", "emitters[3].intensity", "emitters[3].outer_angle",
+                  "emitters[3].inner_angle", "materials.coat.reflectance", "materials.coat.roughness"]
 NAMES_ENVMAP = ["emitters[0].scale", "emitters[0].rotation", "emitters[0].texels"]
 WEIGHTS = np.random.default_rng(0).uniform(0.5, 1.5, (8, 8, 3)).astype(np.float32)
 

@@ -17,7 +17,7 @@ random number is derived per (pixel, sample, bounce, purpose)
 numbers for the same decisions.
 
 Lights: NEE samples every kind the scene's light table holds (area triangles and
-disks, point lights with their IES profiles, spots, projectors, directional lights,
+disks, point lights and spots with their IES profiles, projectors, directional lights,
 sphere lights and the environment) through :func:`jaxrt.lights.sample.sample_light`;
 BSDF-sampled rays that find an emitting shape or escape to the environment get the
 matching MIS weight.

@@ -61,6 +61,10 @@ __all__ = [
     "candela_local",
     "ies_flux",
     "normalize_to_flux",
+    "ies_frame",
+    "c0_reference",
+    "profile_candela",
+    "azimuthal_mean",
     "SYMMETRIES",
 ]
 
@@ -199,6 +203,8 @@ class _Tokens:
         tok, line = self.items[self.pos]
         if not _NUMBER.match(tok):
             raise self.error(line, f"expected {what} (a number), got {tok!r}")
+        if not np.isfinite(float(tok)):  # 1e999: past float64's range
+            raise self.error(line, f"expected {what} (a finite number), got {tok!r}")
         self.pos += 1
         return float(tok), line
 
@@ -454,3 +460,50 @@ def normalize_to_flux(profile: IESProfile, lumens: float) -> float:
     if not flux > 0:
         raise JaxrtInputError("the profile emits no light; cannot normalise it to a flux", file=profile.file)
     return float(lumens) / flux
+
+
+def c0_reference(nadir) -> np.ndarray:
+    """The world axis (3,) that C = 0 is projected from: the one least aligned with
+    the unit `nadir` (3,)."""
+    return np.eye(3)[int(np.argmin(np.abs(np.asarray(nadir))))]
+
+
+def ies_frame(nadir, rotation_deg, reference, xp=np):
+    """Rows x, y, z (3, 3) of a profiled light's space in world coordinates: z the
+    unit `nadir` (gamma = 0), x (C = 0) the `reference` axis projected perpendicular
+    to z and turned by `rotation_deg` about z, y = z x x.  `xp` is numpy (the loader,
+    float64) or jax.numpy (a spot's direction set by name, traced)."""
+    z = nadir
+    x = reference - xp.dot(reference, z) * z
+    x = x / xp.linalg.norm(x)
+    angle = xp.radians(rotation_deg)
+    y = xp.cross(z, x)
+    x, y = xp.cos(angle) * x + xp.sin(angle) * y, -xp.sin(angle) * x + xp.cos(angle) * y
+    return xp.stack([x, y, z])
+
+
+def profile_candela(tables: tuple[IESTable | None, ...], frames, light, w) -> jax.Array:
+    """(n,) candela towards world directions `w` (n, 3) of each lane's `light` (n,),
+    an index into one kind's `tables` (a table or None per light, None: 1) and
+    `frames` (L, 3, 3) (rows of light space).  Only the profiles present are traced."""
+    local = jnp.einsum("nij,nj->ni", frames[light], w)
+    profile = jnp.ones(w.shape[0])
+    for j, table in enumerate(tables):
+        if table is not None:
+            profile = jnp.where(light == j, candela_local(table, local), profile)
+    return profile
+
+
+def azimuthal_mean(table: IESTable, gamma_deg) -> np.ndarray:
+    """Host side: the mean over C of :func:`candela_local` at vertical angles
+    `gamma_deg` (k,), in candela, float64.  Exact: the bilinear lookup is linear in
+    C within a cell, so a column's mean is the trapezoid sum over C, and linear in
+    gamma between measured angles, so the mean is too (zero outside the measured
+    range, as the lookup)."""
+    vertical = np.asarray(table.vertical, np.float64)
+    horizontal = np.asarray(table.horizontal, np.float64)
+    candela = np.asarray(table.candela, np.float64)
+    column = np.diff(horizontal) @ (0.5 * (candela[:-1] + candela[1:])) / 360.0  # (nV,)
+    gamma = np.asarray(gamma_deg, np.float64)
+    inside = (gamma >= vertical[0]) & (gamma <= vertical[-1])
+    return np.where(inside, np.interp(gamma, vertical, column), 0.0)

@@ -97,6 +97,7 @@ def _point_power(emitters, geometry, radius):
 
 
 def _spot_power(emitters, geometry, radius):
+    """``Y(I)`` times the integral of the falloff (and an IES profile) over the sphere."""
     if getattr(emitters, "spot_intensity", None) is None:
         return {}
     law_name = {code: name for name, code in FALLOFF_CODES.items()}
@@ -104,7 +105,9 @@ def _spot_power(emitters, geometry, radius):
     inner = np.degrees(np.asarray(emitters.spot_inner, np.float64))
     outer = np.degrees(np.asarray(emitters.spot_outer, np.float64))
     laws = np.asarray(emitters.spot_falloff)
-    power = [spot_power(float(y[i]), float(inner[i]), float(outer[i]), law_name[int(laws[i])]) for i in range(len(y))]
+    profiles = getattr(emitters, "spot_ies", None) or (None,) * len(y)
+    power = [spot_power(float(y[i]), float(inner[i]), float(outer[i]), law_name[int(laws[i])], profiles[i])
+             for i in range(len(y))]
     return {"spot": (np.arange(len(y)), np.asarray(power))}
 
 

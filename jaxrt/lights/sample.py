@@ -1,7 +1,7 @@
 """The one light-sampling entry point of next event estimation: choose a light from
 the scene's light table (:mod:`jaxrt.lights.selection`) and sample a point or
-direction on it, whatever its kind: area triangles and disks, point lights (with IES
-profiles), spots, projectors, directional lights, sphere lights (by the cone they
+direction on it, whatever its kind: area triangles and disks, point lights and spots
+(with IES profiles), projectors, directional lights, sphere lights (by the cone they
 subtend) and the environment.  Only the kinds the table holds are traced."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from jaxrt.float_error import triangle_point_error
 from jaxrt.lights.area import area_to_solid_angle_pdf, sample_triangle
 from jaxrt.lights.disk import sample_disk
 from jaxrt.lights.environment import sample_environment
-from jaxrt.lights.ies import candela_local
+from jaxrt.lights.ies import profile_candela
 from jaxrt.lights.projector import projector_intensity
 from jaxrt.lights.selection import AREA, DIRECTIONAL, ENVIRONMENT, POINT, PROJECTOR, SPHERE, SPOT, select_light_at
 from jaxrt.lights.sphere import sample_sphere_cone
@@ -137,12 +137,7 @@ def sample_light(scene: Scene, spec: SceneSpec, si, streams: Streams, sample, bo
                 if emitters.point_ies is None:
                     return intensity
                 with jax.named_scope("emitter.ies"):
-                    # The profile's candela along w, in light space.
-                    local = jnp.einsum("nij,nj->ni", emitters.point_ies_frame[j], w)
-                    profile = jnp.ones(w.shape[0])
-                    for light, table_j in enumerate(emitters.point_ies):
-                        if table_j is not None:
-                            profile = jnp.where(j == light, candela_local(table_j, local), profile)
+                    profile = profile_candela(emitters.point_ies, emitters.point_ies_frame, j, w)
                     return intensity * profile[:, None]
 
             positional(kind == POINT, emitters.point_position[j], point_intensity)
@@ -159,7 +154,12 @@ def sample_light(scene: Scene, spec: SceneSpec, si, streams: Streams, sample, bo
                     emitters.spot_outer[j],
                     emitters.spot_falloff[j],
                 )
-                return emitters.spot_intensity[j] * falloff[:, None]
+                if emitters.spot_ies is None:
+                    return emitters.spot_intensity[j] * falloff[:, None]
+                with jax.named_scope("emitter.ies"):
+                    # As a luminaire is measured: the profile's candela, times the cone.
+                    profile = profile_candela(emitters.spot_ies, emitters.spot_ies_frame, j, w)
+                    return emitters.spot_intensity[j] * (profile * falloff)[:, None]
 
             positional(kind == SPOT, emitters.spot_position[j], spot_intensity)
     if table.n_projector:

@@ -20,7 +20,10 @@ Selection strategies (weights before normalisation):
 
   - emissive triangle of radiance L and area A: ``Y(L) * A * pi`` (the Lambertian
     exitance integral over one hemisphere), doubled when two-sided;
-  - point light of intensity I: ``4 pi * Y(I)``;
+  - point light of intensity I: ``4 pi * Y(I)``, times the flux of an IES profile
+    over 4 pi;
+  - spot: ``Y(I)`` times the integral of its falloff, and of an IES profile, over
+    the sphere (:func:`jaxrt.lights.spot.spot_power`);
   - directional light of irradiance E: ``Y(E) * pi * r^2`` with r the radius of the
     scene's bounding sphere (half the diagonal of the triangles' bounding box), the
     power crossing the disc the scene presents to the light, as pbrt's distant light

@@ -15,8 +15,13 @@ I f(theta) in a direction at angle theta from a, with one of two falloff laws:
 
 When theta_i == theta_o the beam has a hard edge (f = 1 inside, 0 outside).
 
-Power, for light selection: the integral of I f over the sphere, computed on the
-host by quadrature in theta (:func:`spot_power`).
+With an IES profile (:mod:`jaxrt.lights.ies`, its nadir along a), the intensity is
+I P(w) f(theta), P the profile's candela towards w, as a luminaire is measured: the
+profile is the spot's beam, and the cone cuts it off.
+
+Power, for light selection: the integral of I P f over the sphere (P = 1 without a
+profile), computed on the host by quadrature in theta of f times P's mean over the
+horizontal angle, which is exact (:func:`spot_power`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxrt.lights.ies import IESTable, azimuthal_mean
 from jaxrt.vecmath import acos
 
 SMOOTHSTEP = 0
@@ -53,8 +59,15 @@ def spot_falloff(cos_theta, cos_inner, cos_outer, inner, outer, law) -> jax.Arra
 _spot_falloff_program = jax.jit(spot_falloff)
 
 
-def spot_power(intensity_luminance: float, inner_deg: float, outer_deg: float, law: str) -> float:
-    """Luminous power estimate 2 pi I int_0^pi f(theta) sin(theta) dtheta (host)."""
+def spot_power(
+    intensity_luminance: float, inner_deg: float, outer_deg: float, law: str, profile: IESTable | None = None
+) -> float:
+    """Luminous power estimate 2 pi I int_0^outer Pbar(theta) f(theta) sin(theta)
+    dtheta (host), with Pbar the `profile`'s mean candela over C at vertical angle
+    theta (1 without a profile).  The trapezoid rule on 4097 angles: Pbar is
+    piecewise linear, so its kinks cost O(h^2) and a cut-off at a profile's last
+    measured angle O(h), h = outer / 4096 (2e-5 of the power for BEGA's profile in
+    tests/test_ies_lights.py); the estimate only steers light selection."""
     theta = np.linspace(0.0, math.radians(outer_deg), 4097)
     c = np.cos(theta)
     f = np.asarray(
@@ -68,4 +81,6 @@ def spot_power(intensity_luminance: float, inner_deg: float, outer_deg: float, l
         ),
         np.float64,
     )
+    if profile is not None:
+        f = f * azimuthal_mean(profile, np.degrees(theta))
     return float(2 * math.pi * intensity_luminance * np.trapezoid(f * np.sin(theta), theta))

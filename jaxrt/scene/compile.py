@@ -305,6 +305,12 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         fields["spot_inner"] = jnp.asarray(inner, f32)
         fields["spot_outer"] = jnp.asarray(outer, f32)
         fields["spot_falloff"] = jnp.asarray([FALLOFF_CODES[e.params["falloff"]] for e in spots], jnp.int32)
+        if any("ies" in e.params for e in spots):
+            # Selection's power integrates the table itself (jaxrt.lights.spot.spot_power).
+            fields["spot_ies"] = tuple(
+                ies_table(e.params["ies"], e.params["ies_scale"]) if "ies" in e.params else None for e in spots
+            )
+            fields["spot_ies_frame"] = jnp.asarray([e.params.get("ies_frame", np.eye(3)) for e in spots], f32)
     if by_kind["projector"]:
         fields["projectors"] = tuple(
             projector(e.params["position"], e.params["direction"], e.params["up"], e.params["intensity"],

@@ -1,23 +1,24 @@
-"""The ``emitters`` section of a YAML scene: point (with IES profiles), spot,
+"""The ``emitters`` section of a YAML scene: point and spot (with IES profiles),
 projector, directional and environment lights (:mod:`jaxrt.scene.load` is the entry
 point; area emitters attach to shapes, :mod:`jaxrt.scene.load_shapes`)."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from jaxrt.errors import JaxrtInputError
+from jaxrt.limits import FLOAT32_MAX
 from jaxrt.scene.description import EmitterDesc
 from jaxrt.scene.fields import _bool, _choice, _Ctx, _describe, _join, _mapping, _number, _path, _rgb, _vec3
 from jaxrt.scene.transform_ops import _shape_transform
 
 EMITTER_KEYS = {
     "point": ("type", "position", "intensity", "ies", "direction", "ies_rotation", "ies_flux"),
-    "spot": ("type", "position", "direction", "intensity", "inner_angle", "outer_angle", "falloff"),
+    "spot": ("type", "position", "direction", "intensity", "inner_angle", "outer_angle", "falloff", "ies",
+             "ies_rotation", "ies_flux"),
     "projector": ("type", "position", "direction", "up", "intensity", "image", "fov", "fov_y", "encoding", "gamma"),
     "directional": ("type", "direction", "irradiance"),
     "constant": ("type", "radiance"),
@@ -52,12 +53,7 @@ def parse_emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
             "position": _vec3(ctx, v["position"], k("position")),
             "intensity": _rgb(ctx, v["intensity"], k("intensity")),
         }
-        if "ies" in v:
-            params.update(_ies_params(ctx, v, key))
-        else:
-            for extra in ("direction", "ies_rotation", "ies_flux"):
-                if extra in v:
-                    raise ctx.error(k(extra), "only a point light with an 'ies' profile takes this key")
+        _profile(ctx, v, key, params, ("direction", "ies_rotation", "ies_flux"), "a point light")
     elif kind == "spot":
         d = _vec3(ctx, v["direction"], k("direction"), nonzero=True)
         outer = _number(ctx, v["outer_angle"], k("outer_angle"), lo=0.0, lo_open=True, hi=180.0)
@@ -70,6 +66,8 @@ def parse_emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
             "outer_angle": outer,
             "falloff": _choice(ctx, v.get("falloff", "smoothstep"), k("falloff"), SPOT_FALLOFFS),
         }
+        # The profile's nadir is the spot's axis, and the cone's falloff multiplies it.
+        _profile(ctx, v, key, params, ("ies_rotation", "ies_flux"), "a spot")
     elif kind == "directional":
         d = _vec3(ctx, v["direction"], k("direction"), nonzero=True)
         params = {
@@ -127,11 +125,30 @@ def parse_emitter(ctx: _Ctx, v: Any, key: str) -> EmitterDesc:
     return EmitterDesc(kind=kind, params=params, key=key)
 
 
+def _profile(ctx: _Ctx, v: Mapping, key: str, params: dict, extras: tuple[str, ...], light: str) -> None:
+    """Add an ``ies`` profile's entries to `params`; without one, refuse the `extras`
+    keys that only a profile gives a meaning."""
+    if "ies" in v:
+        params.update(_ies_params(ctx, v, key))
+        # The device multiplies intensity, scale and candela in float32.
+        peak = float(np.max(params["ies"].candela, initial=0.0)) * params["ies_scale"] * float(np.max(params["intensity"]))
+        if not peak <= FLOAT32_MAX:
+            raise ctx.error(
+                _join(key, "ies_flux" if "ies_flux" in v else "intensity"),
+                f"intensity x the profile's peak candela is {peak:.4g}, past float32's {FLOAT32_MAX:.4g}",
+            )
+        return
+    for extra in extras:
+        if extra in v:
+            raise ctx.error(_join(key, extra), f"only {light} with an 'ies' profile takes this key")
+
+
 def _ies_params(ctx: _Ctx, v: Mapping, key: str) -> dict:
-    """An IES profile on a point light: the parsed profile, its frame (rows x, y, z
-    of light space in world coordinates: z = `direction`, the profile's nadir; C = 0
-    along x, turned by `ies_rotation` degrees about z) and its scale."""
-    from jaxrt.lights.ies import ies_flux, normalize_to_flux, parse_ies
+    """An IES profile on a point light or a spot: the parsed profile, its frame (rows
+    x, y, z of light space in world coordinates: z = `direction`, the profile's nadir;
+    C = 0 along x, turned by `ies_rotation` degrees about z), that rotation, and its
+    scale."""
+    from jaxrt.lights.ies import c0_reference, ies_flux, ies_frame, normalize_to_flux, parse_ies
 
     k = lambda sub: _join(key, sub)  # noqa: E731
     path = _path(ctx, v["ies"], k("ies"))
@@ -141,17 +158,12 @@ def _ies_params(ctx: _Ctx, v: Mapping, key: str) -> dict:
         raise ctx.error(k("ies"), str(err)) from err
     z = _vec3(ctx, v.get("direction", [0.0, -1.0, 0.0]), k("direction"), nonzero=True)
     z = z / np.linalg.norm(z)
-    # C = 0 along the world axis least aligned with the nadir, projected.
-    ref = np.eye(3)[int(np.argmin(np.abs(z)))]
-    x = ref - np.dot(ref, z) * z
-    x /= np.linalg.norm(x)
-    angle = math.radians(_number(ctx, v.get("ies_rotation", 0.0), k("ies_rotation")))
-    y = np.cross(z, x)
-    x, y = math.cos(angle) * x + math.sin(angle) * y, -math.sin(angle) * x + math.cos(angle) * y
+    rotation = _number(ctx, v.get("ies_rotation", 0.0), k("ies_rotation"))
     scale = 1.0
     if "ies_flux" in v:
         scale = normalize_to_flux(profile, _number(ctx, v["ies_flux"], k("ies_flux"), lo=0.0, lo_open=True))
-    return {"ies": profile, "ies_frame": np.stack([x, y, z]), "ies_scale": scale, "ies_flux_lm": ies_flux(profile) * scale}
+    return {"ies": profile, "ies_frame": ies_frame(z, rotation, c0_reference(z)), "ies_rotation": rotation,
+            "ies_scale": scale, "ies_flux_lm": ies_flux(profile) * scale}
 
 
 def _read_slide(ctx: _Ctx, path, key: str, encoding: str, gamma: float) -> np.ndarray:

@@ -14,8 +14,8 @@ parameter                  shape       unit, range
 point ``position``         (3,)        world units
 point ``intensity``        (3,)        W/sr per channel, >= 0 (scales an IES profile)
 spot ``position``          (3,)        world units
-spot ``direction``         (3,)        any non-zero length (normalised inside)
-spot ``intensity``         (3,)        W/sr on the axis, >= 0
+spot ``direction``         (3,)        any non-zero length (normalised inside; turns an IES profile too)
+spot ``intensity``         (3,)        W/sr on the axis, >= 0 (scales an IES profile)
 spot ``outer_angle``       ()          degrees, (0, 180) (Mitsuba's ``cutoff_angle``)
 spot ``inner_angle``       ()          degrees, below outer (Mitsuba's ``beam_width``)
 projector ``intensity``    (3,)        scale of the slide's radiance, >= 0
@@ -31,11 +31,11 @@ material ``roughness``     ()          rough conductors and jaxrt-model plastics
 =========================  ==========  ============================================
 
 Derived arrays are recomputed from the new values (a spot's cosines and radians, a
-unit direction, the environment's rotation).  Host-built tables stay as they were
-built: the light-selection weights (:mod:`jaxrt.lights.selection`) and the
-environment's importance-sampling tables (:mod:`jaxrt.lights.envmap`,
-:mod:`jaxrt.lights.tessellated_sky`).  Any positive selection or sampling density
-gives an unbiased estimate, so stale tables cost variance, not correctness
+unit direction, a profiled spot's IES frame, the environment's rotation).
+Host-built tables stay as they were built: the light-selection weights
+(:mod:`jaxrt.lights.selection`) and the environment's importance-sampling tables
+(:mod:`jaxrt.lights.envmap`, :mod:`jaxrt.lights.tessellated_sky`).  Any positive
+selection or sampling density gives an unbiased estimate, so stale tables cost variance, not correctness
 (``tests/test_parameters.py`` shows it), as long as no light that was black when
 the tables were built starts emitting: a zero-weight light is never sampled by
 next event estimation.  Likewise a material's static choices (a mirror stays a
@@ -54,6 +54,7 @@ import numpy as np
 
 from jaxrt.bsdfs.conductor import SMOOTH_ROUGHNESS
 from jaxrt.errors import JaxrtInputError
+from jaxrt.lights.ies import c0_reference, ies_frame
 from jaxrt.scene.description import TextureDesc
 from jaxrt.scene.types import CompiledScene, Scene
 
@@ -154,8 +155,20 @@ def _emitter_parameters(b: _Builder) -> None:
         elif e.kind == "spot":
             b.add(key, "position", (3,), "world units", lambda s, r=row: s.emitters.spot_position[r],
                   lambda s, v, r=row: _emitters(s, spot_position=_set_row(s.emitters.spot_position, r, v)))
+
+            def put_direction(s, v, r=row, e=e):
+                axis = _unit(v)
+                if "ies" not in e.params:
+                    return _emitters(s, spot_direction=_set_row(s.emitters.spot_direction, r, axis))
+                # The profile's nadir follows the axis; C = 0 stays projected from the
+                # world axis chosen at load, so the frame turns smoothly with it.
+                reference = jnp.asarray(c0_reference(e.params["direction"]), jnp.float32)
+                frame = ies_frame(axis, jnp.float32(e.params["ies_rotation"]), reference, xp=jnp)
+                return _emitters(s, spot_direction=_set_row(s.emitters.spot_direction, r, axis),
+                                 spot_ies_frame=_set_row(s.emitters.spot_ies_frame, r, frame))
+
             b.add(key, "direction", (3,), "direction (normalised)", lambda s, r=row: s.emitters.spot_direction[r],
-                  lambda s, v, r=row: _emitters(s, spot_direction=_set_row(s.emitters.spot_direction, r, _unit(v))))
+                  put_direction)
             b.add(key, "intensity", (3,), "W/sr", lambda s, r=row: s.emitters.spot_intensity[r],
                   lambda s, v, r=row: _emitters(s, spot_intensity=_set_row(s.emitters.spot_intensity, r, v)),
                   lower=0.0, positive=True, traverse_value=True)

@@ -109,7 +109,9 @@ class Emitters:
     - ``spot_position``, ``spot_direction`` (unit axis), ``spot_intensity`` (S, 3);
       ``spot_cos_inner``, ``spot_cos_outer``, ``spot_inner``, ``spot_outer`` (S,)
       (half-angles in radians); ``spot_falloff`` (S,) int32 law code
-      (:mod:`jaxrt.lights.spot`).
+      (:mod:`jaxrt.lights.spot`); with IES profiles, ``spot_ies`` (a profile table
+      or None per spot) and ``spot_ies_frame`` (S, 3, 3), as for point lights (z is
+      the spot's axis).
     - ``directional_direction`` (D, 3) unit, the way light travels;
       ``directional_irradiance`` (D, 3).
     - ``constant_radiance`` (3,): the constant environment.
@@ -139,6 +141,8 @@ class Emitters:
     spot_inner: jax.Array | None = None
     spot_outer: jax.Array | None = None
     spot_falloff: jax.Array | None = None
+    spot_ies: tuple[IESTable | None, ...] | None = None  # per spot
+    spot_ies_frame: jax.Array | None = None
     directional_direction: jax.Array | None = None
     directional_irradiance: jax.Array | None = None
     constant_radiance: jax.Array | None = None
