@@ -24,8 +24,10 @@ LAYERS = (
     ("scene types", ("jaxrt.scene.types",)),
     ("integrators", ("jaxrt.lights.sample", "jaxrt.integrators")),
     ("loader and compiler", ("jaxrt.scene",)),
-    ("rendering and experiments", ("jaxrt.progressive", "jaxrt.api", "jaxrt.experiment", "jaxrt.fitting", "jaxrt.testing")),
-    ("entry points", ("jaxrt.cli", "jaxrt")),
+    ("rendering and experiments", ("jaxrt.progressive", "jaxrt.api", "jaxrt.experiment", "jaxrt.fitting",
+                                   "jaxrt.testing.bad_inputs!", "jaxrt.testing")),
+    # The bad-input campaign runs the command line.
+    ("entry points", ("jaxrt.cli", "jaxrt.testing.bad_inputs", "jaxrt")),
 )
 
 
