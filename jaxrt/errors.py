@@ -9,6 +9,11 @@ traceback; the Python API lets it propagate so callers can catch it.
 from __future__ import annotations
 
 
+# What str.splitlines breaks at, shown escaped as repr does: a key or value from the
+# user ("a\nb" is a valid YAML key) must not break the one-line message.
+_LINE_BREAKS = {c: repr(chr(c))[1:-1] for c in (0x0A, 0x0B, 0x0C, 0x0D, 0x1C, 0x1D, 0x1E, 0x85, 0x2028, 0x2029)}
+
+
 class JaxrtInputError(ValueError):
     """Bad user input, located precisely.
 
@@ -33,7 +38,8 @@ class JaxrtInputError(ValueError):
         if self.key:
             where.append(self.key)
         prefix = ": ".join(where)
-        return f"{prefix}: {self.message}" if prefix else self.message
+        text = f"{prefix}: {self.message}" if prefix else self.message
+        return text.translate(_LINE_BREAKS)
 
 
 class SceneError(JaxrtInputError):

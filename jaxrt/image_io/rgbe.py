@@ -10,6 +10,7 @@ import numpy as np
 
 from jaxrt.errors import JaxrtInputError
 from jaxrt.image_io._files import PathLike, _as_rgb, _prepare_output, _read_bytes, _require_file
+from jaxrt.limits import FLOAT32_MAX
 
 _RGBE_MAX = float(np.ldexp(255.0 / 256.0, 127))  # mantissa 255, exponent byte 255
 _RGBE_MIN_RUN = 4  # shorter repeats cost less as literals (Radiance's choice too)
@@ -44,10 +45,11 @@ def _parse_hdr_header(data: bytes, path: str) -> tuple[int, np.ndarray, list[str
                 raise JaxrtInputError(message, file=path)
             has_format = True
         try:
-            if key == "EXPOSURE":  # stored = original * exposure; repeated lines multiply
-                divisor *= float(value)
-            elif key == "COLORCORR":
-                divisor *= np.array(value.split(), np.float64).reshape(3)
+            with np.errstate(over="ignore", invalid="ignore"):  # inf and NaN are refused below
+                if key == "EXPOSURE":  # stored = original * exposure; repeated lines multiply
+                    divisor *= float(value)
+                elif key == "COLORCORR":
+                    divisor *= np.array(value.split(), np.float64).reshape(3)
         except ValueError as e:
             raise JaxrtInputError(f"malformed HDR header line {line!r}", file=path) from e
         # Other lines (comments, GAMMA=, PRIMARIES=, SOFTWARE=, VIEW=) do not change the
@@ -156,7 +158,12 @@ def read_hdr(path: PathLike, *, bin_centre: bool = True) -> np.ndarray:
     scale = np.where(exponent == 0, np.float32(0), np.ldexp(np.float32(1), exponent - 136))
     rgb = (rgbe[..., :3].astype(np.float32) + np.float32(0.5 if bin_centre else 0.0)) * scale[..., None]
     if np.any(divisor != 1):
-        rgb = (rgb / divisor).astype(np.float32)
+        with np.errstate(over="ignore"):
+            rgb = rgb / divisor
+        if not np.all(rgb <= FLOAT32_MAX):
+            message = f"HDR EXPOSURE / COLORCORR take pixel values to {np.max(rgb):g}, past float32's {FLOAT32_MAX:.4g}"
+            raise JaxrtInputError(message, file=path)
+        rgb = rgb.astype(np.float32)
     y_sign, x_sign = (major[0], minor[0]) if major[1] == "Y" else (minor[0], major[0])
     if major[1] == "X":  # scanlines are columns
         rgb = rgb.transpose(1, 0, 2)

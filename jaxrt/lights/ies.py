@@ -160,8 +160,12 @@ class IESProfile:
         _, first = np.unique(np.round(angles, 9), return_index=True)
         order = first[np.argsort(angles[first])]
         angles, rows = angles[order], rows[order]
-        # Every supported range puts a row at C = 0 (full files start there; the
-        # mirrors of 0-90 / 0-180 / 90-270 reach it); close the period at 360.
+        if angles[0] != 0.0:
+            # A 90-270 file without a C = 180 plane: C = 0 mirrors C = 180, which lies
+            # between two measured planes, so its row is their linear blend.
+            at_180 = np.array([np.interp(180.0, h, cd[:, k]) for k in range(cd.shape[1])])
+            angles, rows = np.concatenate([[0.0], angles]), np.concatenate([at_180[None], rows])
+        # Every supported range now has a row at C = 0; close the period at 360.
         return np.append(angles, 360.0), np.concatenate([rows, rows[:1]])
 
 

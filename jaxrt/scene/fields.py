@@ -239,6 +239,8 @@ def _vec3(ctx: _Ctx, v: Any, key: str, *, nonzero: bool = False) -> np.ndarray:
     out = np.array([_number(ctx, x, f"{key}[{j}]") for j, x in enumerate(items)])
     if nonzero and not np.any(out):
         raise ctx.error(key, "expected a non-zero vector, got [0, 0, 0]")
+    if nonzero and not np.linalg.norm(out) > 0:  # the squares underflow: no direction
+        raise ctx.error(key, f"expected a non-zero vector; {out.tolist()} is too short to normalise")
     return out
 
 

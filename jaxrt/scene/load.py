@@ -148,7 +148,7 @@ def _drop_other_integrators_keys(raw: dict, file_integrator: dict, overrides: di
     refused if the new type does not take them."""
     new_type = overrides.get("integrator.type")
     integrator = raw.get("integrator")
-    if new_type not in INTEGRATOR_KEYS or new_type == file_integrator.get("type") or not isinstance(integrator, dict):
+    if not isinstance(new_type, str) or new_type not in INTEGRATOR_KEYS or new_type == file_integrator.get("type") or not isinstance(integrator, dict):
         return
     for k in list(integrator):
         if k in file_integrator and k not in INTEGRATOR_KEYS[new_type] and f"integrator.{k}" not in overrides:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from jaxrt.bvh.disks import disk_frames
+from jaxrt.limits import FLOAT32_MAX
 from jaxrt.scene import shapes as sh
 from jaxrt.scene.description import EmitterDesc, MaterialDesc, MeshDesc, TextureDesc
 from jaxrt.scene.fields import (
@@ -139,7 +140,7 @@ def parse_shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc])
     if "emitter" in v:
         e_key = _join(key, "emitter")
         e = v["emitter"]
-        if isinstance(e, Mapping) and e.get("type") in EMITTER_KEYS:
+        if isinstance(e, Mapping) and isinstance(e.get("type"), str) and e["type"] in EMITTER_KEYS:
             raise ctx.error(
                 _join(e_key, "type"),
                 f"only area emitters attach to shapes; put a "
@@ -181,7 +182,14 @@ def parse_shape(ctx: _Ctx, v: Any, key: str, materials: dict[str, MaterialDesc])
     flip_tex = _bool(ctx, v.get("flip_tex_coords", False), _join(key, "flip_tex_coords"))
     if flip_tex and mesh.uvs is not None:
         mesh = dataclasses.replace(mesh, uvs=np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1))
-    mesh = sh.transform_mesh(mesh, world_from_object)
+    with np.errstate(over="ignore", invalid="ignore"):  # refused just below
+        mesh = sh.transform_mesh(mesh, world_from_object)
+    if not np.all(np.abs(mesh.vertices) <= FLOAT32_MAX):
+        raise ctx.error(
+            _join(key, "transform") if "transform" in v else where,
+            f"{label} reaches {np.max(np.abs(mesh.vertices)):g} in world space, past float32's "
+            f"{FLOAT32_MAX:.4g}; expected world coordinates within float32's range",
+        )
     if flip:
         mesh = sh.flip_mesh(mesh)
     textured = any(isinstance(p, TextureDesc) for p in material.params.values())

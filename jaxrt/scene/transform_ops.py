@@ -12,6 +12,7 @@ import numpy as np
 
 from jaxrt import transform as tf
 from jaxrt.errors import JaxrtInputError
+from jaxrt.limits import FLOAT32_MAX
 from jaxrt.scene.fields import _Ctx, _describe, _join, _list, _mapping, _number, _suggest, _vec3
 
 TRANSFORM_OPS = ("translate", "rotate", "scale", "look_at", "matrix")
@@ -38,7 +39,15 @@ def _transform(ctx: _Ctx, v: Any, key: str) -> np.ndarray:
                 f"allowed: {', '.join(TRANSFORM_OPS)}",
             )
         matrices.append(_transform_op(ctx, name, arg, name_key))
-    return tf.compose(matrices)
+    with np.errstate(over="ignore", invalid="ignore"):  # refused just below
+        m = tf.compose(matrices)
+    if not np.all(np.abs(m) <= FLOAT32_MAX):
+        raise ctx.error(
+            key,
+            f"the composed transform has entries past float32's range (|x| <= {FLOAT32_MAX:.4g}); "
+            "expected smaller factors",
+        )
+    return m
 
 
 def _transform_op(ctx: _Ctx, name: str, arg: Any, key: str) -> np.ndarray:
