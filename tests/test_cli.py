@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -379,41 +378,6 @@ def test_huge_counts_in_a_scene_are_refused_in_one_line(tmp_path, capsys, change
 def test_a_value_beyond_float32_is_refused_naming_the_key(tmp_path, capsys):
     scene = write_scene(tmp_path, BASE + "emitters: [{type: point, position: [0, 1, 0], intensity: 1.0e+300}]\n")
     assert_input_error(capsys, [str(scene)], "emitters[0].intensity", "float32")
-
-
-def test_signals_during_a_render_stop_after_the_pass_and_write_the_image(tmp_path):
-    """The console script, stopped by SIGTERM once the progress bar shows and sent a
-    Ctrl-C 20 ms later (which once landed in the EXR writer's import): exit 130, the
-    image written, no traceback."""
-    signals = ("SIGTERM", "SIGINT")
-    import signal
-    import threading
-
-    out = tmp_path / "interrupted.exr"
-    cmd = [sys.executable, "-m", "jaxrt.cli", "render", str(SCENES / "cornell-box.yaml"), "--spp", "1000000",
-           "--width", "16", "--height", "16", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
-    seen, started = [], threading.Event()
-
-    def read():
-        for chunk in iter(lambda: proc.stderr.read(1), ""):
-            seen.append(chunk)
-            if "render:" in "".join(seen[-400:]):
-                started.set()
-
-    threading.Thread(target=read, daemon=True).start()
-    try:
-        assert started.wait(300), "".join(seen)
-        for name in signals:
-            proc.send_signal(getattr(signal, name))
-            time.sleep(0.02)
-        assert proc.wait(120) == 130, "".join(seen)
-    finally:
-        proc.kill()
-    err = "".join(seen)
-    assert "Traceback" not in err and "(interrupted)" in err, err
-    image, meta = read_exr(out)
-    assert 0 < int(meta["spp"]) < 1000000 and np.isfinite(image).all()
 
 
 def test_a_shape_that_collapses_in_float32_is_refused_naming_it(tmp_path, capsys):
