@@ -239,19 +239,21 @@ def _fit(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from jaxrt.errors import JaxrtInputError
-    from jaxrt.xla.compile_cache import enable_compile_cache
 
     args = _parser().parse_args(argv)
-    enable_compile_cache()
     try:
+        # Signal handlers first: JAX is imported after them (a signal during its
+        # import then stops the command cleanly, as one during the render does).
         if args.command == "render":
             with _StopAfterPass(exiting=argv is None) as stop:
+                _enable_compile_cache()
                 return _render(args, stop)
         # The other commands take SIGTERM as Ctrl-C, which they catch.
         previous = None
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGTERM, _raise_interrupt)
         try:
+            _enable_compile_cache()
             if args.command == "experiment":
                 return _experiment(args)
             if args.command == "fit":
@@ -267,6 +269,12 @@ def main(argv: list[str] | None = None) -> int:
         print("jaxrt: interrupted before any samples were taken; nothing was written", file=sys.stderr)
         return 130
     return 1
+
+
+def _enable_compile_cache() -> None:
+    from jaxrt.xla.compile_cache import enable_compile_cache
+
+    enable_compile_cache()
 
 
 def _raise_interrupt(signum, frame):
