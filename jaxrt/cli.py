@@ -17,6 +17,8 @@ import sys
 import threading
 from pathlib import Path
 
+from jaxrt.xla.compile_cache import enable_compile_cache  # imports JAX only when called
+
 
 def _positive_int(text: str) -> int:
     try:
@@ -140,9 +142,6 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-SCENE_EXTENSIONS = (".yaml", ".yml", ".xml")
-
-
 def _check_writable(out: Path) -> None:
     """Refuse an output the render could not be written to, before rendering."""
     import tempfile
@@ -166,18 +165,11 @@ def _render(args, stop: _StopAfterPass) -> int:
     from jaxrt.errors import JaxrtInputError
 
     out = Path(args.out) if args.out else Path(Path(args.scene).stem + ".exr")
-    if Path(args.scene).suffix.lower() not in SCENE_EXTENSIONS:
-        raise JaxrtInputError(
-            f"unsupported scene format {Path(args.scene).suffix!r}; expected a YAML scene (.yaml, .yml) "
-            "or a Mitsuba 3 scene (.xml)", file=args.scene,
-        )  # fmt: skip
-    if out.is_dir():
-        raise JaxrtInputError(f"{out} is a folder; give an image file name", key="--out")
+    _check_writable(out)  # a folder first: its name has no extension to complain about
     if out.suffix.lower() not in (".exr", ".png"):
         raise JaxrtInputError(
             f"unsupported output format {out.suffix!r} for {out}; use .exr or .png", key="--out"
         )
-    _check_writable(out)
     scene = jaxrt.load_scene(
         args.scene, spp=args.spp, width=args.width, height=args.height, overrides=dict(args.overrides)
     )
@@ -246,14 +238,14 @@ def main(argv: list[str] | None = None) -> int:
         # import then stops the command cleanly, as one during the render does).
         if args.command == "render":
             with _StopAfterPass(exiting=argv is None) as stop:
-                _enable_compile_cache()
+                enable_compile_cache()
                 return _render(args, stop)
         # The other commands take SIGTERM as Ctrl-C, which they catch.
         previous = None
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGTERM, _raise_interrupt)
         try:
-            _enable_compile_cache()
+            enable_compile_cache()
             if args.command == "experiment":
                 return _experiment(args)
             if args.command == "fit":
@@ -269,12 +261,6 @@ def main(argv: list[str] | None = None) -> int:
         print("jaxrt: interrupted before any samples were taken; nothing was written", file=sys.stderr)
         return 130
     return 1
-
-
-def _enable_compile_cache() -> None:
-    from jaxrt.xla.compile_cache import enable_compile_cache
-
-    enable_compile_cache()
 
 
 def _raise_interrupt(signum, frame):

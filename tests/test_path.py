@@ -227,9 +227,11 @@ def test_power_heuristic_stays_a_partition_of_unity_for_any_beta():
         w_nee = np.asarray(strategies.mis_weight(mode, jnp.float32(beta), jnp.asarray(p), jnp.asarray(q), True))
         w_bsdf = np.asarray(strategies.mis_weight(mode, jnp.float32(beta), jnp.asarray(q), jnp.asarray(p), False))
         assert np.all(np.isfinite(w_nee)) and np.all(np.isfinite(w_bsdf)), beta
-        # A subnormal density counts as 0 ("cannot produce the path"), so a pair of
-        # them is two lone techniques, each weight 1, under every heuristic.
+        # XLA:CPU flushes a subnormal density to 0 ("cannot produce the path"), so in a
+        # pair of them each technique is alone, with weight 1, under every heuristic.
         both = np.maximum(p, q) >= np.finfo(np.float32).tiny
+        np.testing.assert_array_equal(w_nee[~both], 1.0, err_msg=f"beta {beta}")
+        np.testing.assert_array_equal(w_bsdf[~both], 1.0, err_msg=f"beta {beta}")
         np.testing.assert_allclose((w_nee + w_bsdf)[both], 1.0, rtol=2e-6, err_msg=f"beta {beta}")
         np.testing.assert_allclose(w_nee[(p == q) & both], 0.5, rtol=1e-6)
         if beta >= 100:  # 1.0001^1e2 is already 1.01; from 1e3 on the larger density takes nearly all

@@ -114,6 +114,7 @@ def accumulate(
         -reach, reach + 1, lambda dy, films: add_rows(films, base[:, 1:] + dy), (first, second)
     )
 
+
 def develop(
     first: np.ndarray, second: np.ndarray, spp: int, camera_spec
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -189,9 +189,9 @@ def _splat_items(scene: Scene, spec: SceneSpec, key, sample0, first, count, esti
         sums = lax.fori_loop(
             0, k_side * k_side, lambda o, acc: add_offset(acc, o // k_side - reach, o % k_side - reach), sums
         )
-    sw, sww, swl, swwl, swwll = (list(x) if isinstance(x, tuple) else x for x in sums)
-    first_sum = jnp.stack(swl + [sw], axis=-1)
-    second_sum = jnp.stack(swwll + swwl + [sww], axis=-1)
+    sw, sww, swl, swwl, swwll = sums
+    first_sum = jnp.stack([*swl, sw], axis=-1)
+    second_sum = jnp.stack([*swwll, *swwl, sww], axis=-1)
     at = jnp.where(target >= 0, t_pix, n_pix)  # out of range: dropped
     first_film = jnp.zeros((n_pix, 4), jnp.float32).at[at].add(first_sum, mode="drop")
     second_film = jnp.zeros((n_pix, 7), jnp.float32).at[at].add(second_sum, mode="drop")

@@ -24,7 +24,6 @@ from jaxrt.limits import FLOAT32_MAX, MAX_INT32
 from jaxrt.scene import shapes as sh
 from jaxrt.scene.description import TextureDesc
 
-
 # --------------------------------------------------------------------------------------
 # YAML
 

@@ -36,6 +36,7 @@ from jaxrt.scene.mitsuba_import import locate, mitsuba_to_mapping
 __all__ = ["load_description", "CONDUCTORS", "IOR_NAMES"]
 
 TOP_KEYS = ("camera", "film", "integrator", "materials", "shapes", "emitters")
+YAML_EXTENSIONS = (".yaml", ".yml")
 
 
 # --------------------------------------------------------------------------------------
@@ -104,6 +105,11 @@ def load_description(
         path = Path(path_or_dict)
         if path.suffix.lower() == ".xml":
             return _load_mitsuba(path, base_dir, overrides)
+        if path.suffix.lower() not in YAML_EXTENSIONS:
+            raise SceneError(
+                f"unsupported scene format {path.suffix!r}; expected a YAML scene "
+                f"({', '.join(YAML_EXTENSIONS)}) or a Mitsuba 3 scene (.xml)", file=str(path),
+            )  # fmt: skip
         file, abs_file = str(path), str(path.resolve())
         try:
             text = path.read_text(encoding="utf-8")

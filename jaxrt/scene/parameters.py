@@ -35,8 +35,8 @@ unit direction, a profiled spot's IES frame, the environment's rotation).
 Host-built tables stay as they were built: the light-selection weights
 (:mod:`jaxrt.lights.selection`) and the environment's importance-sampling tables
 (:mod:`jaxrt.lights.envmap`, :mod:`jaxrt.lights.tessellated_sky`).  Any positive
-selection or sampling density gives an unbiased estimate, so stale tables cost variance, not correctness
-(``tests/test_parameters.py`` shows it), as long as no light that was black when
+selection or sampling density gives an unbiased estimate, so stale tables cost
+variance, not correctness (``tests/test_parameters.py`` shows it), as long as no light that was black when
 the tables were built starts emitting: a zero-weight light is never sampled by
 next event estimation.  Likewise a material's static choices (a mirror stays a
 mirror) are fixed at load, so a roughness cannot cross
