@@ -315,11 +315,12 @@ def _experiment_cases() -> list[Case]:
 def _fit_cases() -> list[Case]:
     c = "fit config"
     scene = _with_emitter("{type: point, position: [0, 1, 2], intensity: 1}")
+    target_exr = _tiny_exr()
 
     def F(name, text, *fragments, target=True):
         files = [("scene.yaml", scene), ("fit.yaml", text)]
         if target:
-            files.append(("target.exr", _tiny_exr()))
+            files.append(("target.exr", target_exr))
         return Case(c, name, ("fit", "fit.yaml", "--out", "results", "--quiet"), fragments, tuple(files))
 
     return [
