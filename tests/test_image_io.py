@@ -265,6 +265,22 @@ def test_srgb_encoding_matches_piecewise_formula():
     assert image_io.encode_srgb(np.array(0.18)) == pytest.approx(0.46135612950044164)
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_srgb_curves_match_colour_science(dtype):
+    # colour-science is the reference implementation of IEC 61966-2-1 (jaxrt writes
+    # the curve out to keep colour's 1-2 s import out of every PNG write).
+    import colour.models as colour_models  # a dev dependency: imported here, not at collection
+    x = np.concatenate([-np.geomspace(1e-8, 2.0, 200), [0.0], np.geomspace(1e-8, 64.0, 800)]).astype(dtype)
+    tol = {"rtol": 1e-6, "atol": 1e-9} if dtype == np.float32 else {"rtol": 1e-13, "atol": 1e-16}
+
+    encoded = image_io.encode_srgb(x)
+    decoded = image_io.decode_srgb(encoded)
+
+    assert encoded.dtype == dtype and decoded.dtype == dtype
+    np.testing.assert_allclose(encoded, colour_models.eotf_inverse_sRGB(x.astype(np.float64)), **tol)
+    np.testing.assert_allclose(decoded, colour_models.eotf_sRGB(encoded.astype(np.float64)), **tol)
+
+
 def test_exposure_plus_one_doubles_before_encoding():
     x = np.linspace(0.0, 0.6, 101, dtype=np.float32)
 

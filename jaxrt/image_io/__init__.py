@@ -10,8 +10,8 @@ are linear in whatever units the caller uses (radiance, usually); only
 - :mod:`~jaxrt.image_io.rgbe`: Radiance ``.hdr`` (RGBE), parsed and written here:
   header, new-style RLE and flat scanlines, every orientation of the resolution line.
 - :mod:`~jaxrt.image_io.ldr`: PNG / JPEG through pillow.
-- :mod:`~jaxrt.image_io.transfer`: the transfer curves; sRGB comes from colour-science,
-  gamma is a pure power.
+- :mod:`~jaxrt.image_io.transfer`: the transfer curves: sRGB (IEC 61966-2-1, tested
+  against colour-science), and gamma, a pure power.
 
 This package re-exports their public functions and dispatches on the file extension
 (:func:`read_image`, :func:`write_image`).

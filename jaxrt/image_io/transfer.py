@@ -1,5 +1,9 @@
-"""Transfer curves between linear values and display / file encodings: sRGB (from
-colour-science), a pure power gamma, and :func:`to_display` (exposure, curve, clamp).
+"""Transfer curves between linear values and display / file encodings: sRGB
+(IEC 61966-2-1), a pure power gamma, and :func:`to_display` (exposure, curve, clamp).
+
+The sRGB curve is written out here rather than taken from colour-science at run time:
+importing colour imports matplotlib and scipy (1.1-2 s on every PNG written).  The
+tests hold it to colour-science's ``eotf_inverse_sRGB`` / ``eotf_sRGB``.
 """
 
 from __future__ import annotations
@@ -9,11 +13,9 @@ import numpy as np
 TRANSFERS = ("srgb", "gamma", "linear")
 
 
-def _colour_models():
-    # colour-science takes ~2 s to import; pay for it only when a curve is used.
-    import colour.models
-
-    return colour.models
+# IEC 61966-2-1: the linear segment's end, and the same point encoded.
+_SRGB_LINEAR_END = 0.0031308
+_SRGB_ENCODED_END = 12.92 * _SRGB_LINEAR_END
 
 
 def _float_array(x) -> np.ndarray:
@@ -24,16 +26,22 @@ def _float_array(x) -> np.ndarray:
 def encode_srgb(linear) -> np.ndarray:
     """Linear -> sRGB-encoded (IEC 61966-2-1 inverse EOTF), same float dtype, any shape.
 
-    12.92 x up to 0.0031308, 1.055 x**(1/2.4) - 0.055 above; no clamping.
+    12.92 x up to 0.0031308 (negative values included), 1.055 x**(1/2.4) - 0.055
+    above; no clamping.  Computed in float64.
     """
     x = _float_array(linear)
-    return np.asarray(_colour_models().eotf_inverse_sRGB(x), dtype=x.dtype)
+    v = x.astype(np.float64)
+    with np.errstate(invalid="ignore"):  # the power's branch is discarded below 0
+        curve = 1.055 * np.power(np.maximum(v, _SRGB_LINEAR_END), 1.0 / 2.4) - 0.055
+    return np.where(v <= _SRGB_LINEAR_END, 12.92 * v, curve).astype(x.dtype)
 
 
 def decode_srgb(encoded) -> np.ndarray:
     """sRGB-encoded -> linear (IEC 61966-2-1 EOTF), same float dtype, any shape."""
     x = _float_array(encoded)
-    return np.asarray(_colour_models().eotf_sRGB(x), dtype=x.dtype)
+    v = x.astype(np.float64)
+    curve = np.power((np.maximum(v, _SRGB_ENCODED_END) + 0.055) / 1.055, 2.4)
+    return np.where(v <= _SRGB_ENCODED_END, v / 12.92, curve).astype(x.dtype)
 
 
 def encode_gamma(linear, gamma: float) -> np.ndarray:
