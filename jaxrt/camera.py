@@ -45,6 +45,7 @@ from jaxrt.sampling.rng import Purpose, uniforms
 from jaxrt.sampling.warp import square_to_uniform_disk_concentric, square_to_uniform_ngon
 from jaxrt.scene.description import CameraDesc, FilmDesc
 from jaxrt.vecmath import dot, mat_vec
+from jaxrt.xla.upload import to_device
 
 __all__ = ["CameraSpec", "CameraParams", "camera_from_desc", "generate_rays", "primary_t_max", "project_to_film"]
 
@@ -198,7 +199,7 @@ def camera_from_desc(desc: CameraDesc, film: FilmDesc) -> tuple[CameraParams, Ca
     else:
         tan_half_fov = (tan_axis * aspect, tan_axis)
 
-    f32 = lambda x: jnp.asarray(x, dtype=jnp.float32)  # noqa: E731
+    f32 = lambda x: to_device(x, dtype=jnp.float32)  # noqa: E731
     params = CameraParams(
         world_from_camera=f32(world_from_camera),
         tan_half_fov=f32(tan_half_fov),

@@ -175,7 +175,9 @@ def _render(args, stop: _StopAfterPass) -> int:
     )
     if stop.stopped:
         raise KeyboardInterrupt
-    result = jaxrt.render(scene, seed=args.seed, progress=not args.quiet, on_pass=stop.check)
+    result = jaxrt.render(
+        scene, seed=args.seed, progress=not args.quiet, on_pass=stop.check, program_cache=True
+    )
     try:
         jaxrt.save_image(
             out, result, scene_file=args.scene, exposure=args.exposure, transfer=args.transfer, gamma=args.gamma

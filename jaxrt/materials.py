@@ -25,6 +25,7 @@ from jaxrt.bsdfs.specular_albedo import mitsuba_plastic_tables
 from jaxrt.scene.description import MaterialDesc, TextureDesc
 from jaxrt.scene.material_params import DISTRIBUTIONS, PLASTIC_MODELS, SHADOWINGS
 from jaxrt.vocabulary import MATERIAL_KINDS
+from jaxrt.xla.upload import to_device
 
 # Parameters stored as int32 codes (the rest are float32).
 _INT_PARAMS = ("texture", "distribution", "shadowing", "model")
@@ -179,21 +180,21 @@ def pack_materials(
                 "roughness": np.array([r.params["roughness"] if r else 0.0 for r in rows]),
             }
         params[kind] = {
-            name: jnp.asarray(a, jnp.int32 if name in _INT_PARAMS else jnp.float32) for name, a in p.items()
+            name: to_device(a, jnp.int32 if name in _INT_PARAMS else jnp.float32) for name, a in p.items()
         }
     table = MaterialTable(
-        kind=jnp.asarray([kinds.index(mat.kind) for mat in materials], jnp.int32).reshape(m),
-        two_sided=jnp.asarray([mat.two_sided for mat in materials], bool).reshape(m),
+        kind=to_device(np.reshape([kinds.index(mat.kind) for mat in materials], m), jnp.int32),
+        two_sided=to_device(np.reshape([mat.two_sided for mat in materials], m), bool),
         params=params,
     )
     atlas = None
     if textures:
         offsets = np.cumsum([0] + [t.pixels.shape[0] * t.pixels.shape[1] for t in textures])[:-1]
         atlas = TextureAtlas(
-            texels=jnp.asarray(np.concatenate([t.pixels.reshape(-1, 3) for t in textures]), jnp.float32),
-            offset=jnp.asarray(offsets, jnp.int32),
-            size=jnp.asarray([[t.pixels.shape[1], t.pixels.shape[0]] for t in textures], jnp.int32),
-            nearest=jnp.asarray([t.filter == "nearest" for t in textures], bool),
+            texels=to_device(np.concatenate([t.pixels.reshape(-1, 3) for t in textures]), jnp.float32),
+            offset=to_device(offsets, jnp.int32),
+            size=to_device([[t.pixels.shape[1], t.pixels.shape[0]] for t in textures], jnp.int32),
+            nearest=to_device([t.filter == "nearest" for t in textures], bool),
         )
     return table, kinds, atlas
 

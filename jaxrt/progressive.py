@@ -30,6 +30,8 @@ from jaxrt.scene.compile import compile_scene
 from jaxrt.scene.load import load_description
 from jaxrt.scene.types import CompiledScene, Scene, SceneSpec
 from jaxrt.xla.compile_cache import enable_compile_cache
+from jaxrt.xla.program_cache import load_or_compile
+from jaxrt.xla.upload import to_device
 
 
 @dataclasses.dataclass
@@ -179,9 +181,11 @@ def _uses_refill(spec: SceneSpec) -> bool:
     return spec.integrator == "path"
 
 
-def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float]:
+def _compiled_pass(scene: Scene, spec: SceneSpec, args, program_cache: bool = False) -> tuple[Callable, float]:
     """The compiled pass and its compile time (0 when cached).  The path tracer's
-    pass also depends on the path-slot count in force (PATH_SLOTS), a static value."""
+    pass also depends on the path-slot count in force (PATH_SLOTS), a static value.
+    With `program_cache`, the compiled program is also kept on disk by this key
+    (:mod:`jaxrt.xla.program_cache`), so a later process skips tracing it."""
     leaves, tree = jax.tree_util.tree_flatten((scene, args))
     slots = path_refill.PATH_SLOTS if _uses_refill(spec) else None
     # PATHS_PER_SLOT sizes a splatting film's item buffer, so it is part of the program.
@@ -193,12 +197,16 @@ def _compiled_pass(scene: Scene, spec: SceneSpec, args) -> tuple[Callable, float
         return _compiled[cache_key], 0.0
     # The Python API keeps compiled programs on disk as the command line does
     # (JAXRT_CACHE_DIR= turns it off; a cache the caller configured is kept).
-    enable_compile_cache()
+    directory = enable_compile_cache()
     start = time.perf_counter()
     if _uses_refill(spec):
-        compiled = _jitted_refill_pass.lower(scene, spec, slots, *args).compile()
+        lower = lambda: _jitted_refill_pass.lower(scene, spec, slots, *args)  # noqa: E731
     else:
-        compiled = _jitted_pass.lower(scene, spec, *args).compile()
+        lower = lambda: _jitted_pass.lower(scene, spec, *args)  # noqa: E731
+    if program_cache and directory is not None:
+        compiled = load_or_compile(directory, ("sample pass", *cache_key), lower)
+    else:
+        compiled = lower().compile()
     _compiled[cache_key] = compiled
     return compiled, time.perf_counter() - start
 
@@ -217,7 +225,7 @@ def lower_pass(compiled_scene: CompiledScene):
 def _empty_films(spec: SceneSpec):
     c1, c2 = film_channels(spec.camera)
     n = spec.width * spec.height
-    return jnp.zeros((n, c1), jnp.float32), jnp.zeros((n, c2), jnp.float32)
+    return to_device(np.zeros((n, c1), np.float32)), to_device(np.zeros((n, c2), np.float32))
 
 
 def render(
@@ -228,6 +236,7 @@ def render(
     progress: bool = True,
     on_pass: Callable[[int], None] | None = None,
     seconds: float | None = None,
+    program_cache: bool = False,
 ) -> RenderResult:
     """Render a scene progressively.
 
@@ -241,6 +250,11 @@ def render(
     - `seconds`: a time budget: stop after the first pass that ends once this many
       seconds of rendering (``render_seconds``' clock, compile excluded) are used;
       `spp` is then an upper bound.
+    - `program_cache`: also keep the compiled pass on disk under a key of the scene's
+      structure and jaxrt's source, so that a later process skips tracing and
+      lowering it (about 0.8 s for the Cornell box; :mod:`jaxrt.xla.program_cache`).
+      The command line sets it; off by default because a function replaced at run
+      time (monkeypatched) is not part of the key.
 
     **Returns:** a :class:`RenderResult`.  Ctrl-C stops after the current pass and
     returns what was rendered, with ``interrupted=True``.
@@ -261,10 +275,12 @@ def render(
         # (see jaxrt.integrators.path_refill); other integrators one per call.
         paths = None if seconds is None else path_refill.PATHS_PER_SLOT_TIMED
         chunk = samples_per_call(spec, jax.local_device_count(), paths_per_slot=paths)
-        run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), jnp.int32(1), total, total_sq))
+        run, compile_seconds = _compiled_pass(
+            scene.scene, spec, (key, jnp.int32(0), jnp.int32(1), total, total_sq), program_cache
+        )
     else:
         chunk = 1
-        run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), total, total_sq))
+        run, compile_seconds = _compiled_pass(scene.scene, spec, (key, jnp.int32(0), total, total_sq), program_cache)
 
     bar = None
     if progress:

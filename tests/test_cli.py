@@ -175,17 +175,18 @@ def test_set_overrides_a_scene_key(tmp_path, capsys):
 
 
 def test_console_script_renders_the_cornell_box(tmp_path):
-    """The installed entry point, as a user runs it; run again, it loads the render
-    pass from the compilation cache (jaxrt/xla/compile_cache.py) the first run wrote,
-    and writes the same image."""
+    """The installed entry point, as a user runs it; run again, it loads the compiled
+    render pass the first run filed (jaxrt/xla/program_cache.py) without tracing,
+    lowering or compiling it, and writes the same image."""
     script = Path(sys.executable).parent / "jaxrt"
     assert script.is_file(), f"no console script at {script}; is jaxrt installed (pip install -e .)?"
     cache = tmp_path / "cache"
     images = []
     for run_index in range(2):
         out = tmp_path / f"tmp{run_index}.png"
-        # JAX_LOG_COMPILES makes JAX log each persistent-cache hit as a warning.
-        env = dict(os.environ, JAXRT_CACHE_DIR=str(cache), JAX_LOG_COMPILES="1" if run_index else "0")
+        # JAX_LOG_COMPILES makes JAX log each trace and compile as a warning.
+        env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_COMPILATION_CACHE")}
+        env.update(JAXRT_CACHE_DIR=str(cache), JAX_LOG_COMPILES="1" if run_index else "0")
         proc = subprocess.run(
             [str(script), "render", str(SCENES / "cornell-box.yaml"), "--width", "16", "--height", "16",
              "--spp", "1", "--out", str(out), "--quiet"],
@@ -197,10 +198,13 @@ def test_console_script_renders_the_cornell_box(tmp_path):
         with Image.open(out) as image:
             assert image.size == (16, 16)
             images.append(np.asarray(image))
+        programs = sorted((cache / "jaxrt-programs").glob("*.pkl"))
         if run_index == 0:
-            assert list(cache.glob("jit__refill_pass-*-cache")), sorted(p.name for p in cache.iterdir())
+            assert len(programs) == 1, sorted(p.name for p in cache.rglob("*"))
+            filed = programs[0].stat().st_mtime_ns
         else:
-            assert "Persistent compilation cache hit for 'jit__refill_pass'" in proc.stderr, proc.stderr[-2000:]
+            assert "_refill_pass" not in proc.stderr, proc.stderr[-2000:]  # neither traced nor compiled
+            assert [p.stat().st_mtime_ns for p in programs] == [filed]  # read, not rewritten
     assert images[0].max() > 0
     np.testing.assert_array_equal(images[1], images[0])
 

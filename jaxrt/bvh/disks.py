@@ -40,6 +40,7 @@ from jaxtyping import Array, Float
 from jaxrt.bvh.analytic import nearest_shape
 from jaxrt.float_error import disk_point_error
 from jaxrt.vecmath import atan2, dot
+from jaxrt.xla.upload import to_device
 
 __all__ = ["Disks", "disks", "disk_frames", "disk_query", "disk_surface"]
 
@@ -90,7 +91,7 @@ def disks(center: np.ndarray, to_local: np.ndarray, first_prim: int) -> Disks:
     to_local = np.asarray(to_local, np.float32).reshape(-1, 3, 3)
     if center.shape[0] != to_local.shape[0] or center.shape[0] == 0:
         raise ValueError(f"need one to_local per centre and at least one disk, got {center.shape[0]} and {to_local.shape[0]}")
-    return Disks(center=jnp.asarray(center), to_local=jnp.asarray(to_local), first_prim=int(first_prim))
+    return Disks(center=to_device(center), to_local=to_device(to_local), first_prim=int(first_prim))
 
 
 def _local_ray(center, to_local, origins, directions):

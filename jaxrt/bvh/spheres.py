@@ -34,6 +34,7 @@ from jaxtyping import Array, Float
 
 from jaxrt.bvh.analytic import nearest_shape
 from jaxrt.vecmath import dot, normalize
+from jaxrt.xla.upload import to_device
 
 __all__ = ["Spheres", "spheres", "sphere_query", "sphere_hit_point"]
 
@@ -61,7 +62,7 @@ def spheres(center: np.ndarray, radius: np.ndarray, first_prim: int) -> Spheres:
         raise ValueError(f"need one radius per centre and at least one sphere, got {center.shape[0]} and {radius.shape[0]}")
     if not (radius > 0).all():
         raise ValueError("sphere radii must be > 0")
-    return Spheres(center=jnp.asarray(center), radius=jnp.asarray(radius), first_prim=int(first_prim))
+    return Spheres(center=to_device(center), radius=to_device(radius), first_prim=int(first_prim))
 
 
 def _distances(sph: Spheres, origins, directions, t_min, t_max):

@@ -20,11 +20,11 @@ from __future__ import annotations
 import dataclasses
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.bvh.traverse import BVH, bvh_from_triangles
 from jaxrt.bvh.triangle_list import TriangleList, triangle_list
+from jaxrt.xla.upload import to_device
 
 __all__ = ["SIMPLE_SHAPE_TRIANGLES", "SplitTriangles", "split_triangles"]
 
@@ -54,5 +54,5 @@ def split_triangles(triangles: np.ndarray, simple: np.ndarray, **build) -> Split
     triangles = np.asarray(triangles)
     ids = np.arange(len(triangles), dtype=np.int32)
     mesh = bvh_from_triangles(triangles[~simple], **build)
-    mesh = dataclasses.replace(mesh, prim_ids=jnp.asarray(ids[~simple])[mesh.prim_ids])
-    return SplitTriangles(mesh=mesh, simple=triangle_list(triangles[simple]), ids=jnp.asarray(ids[simple]))
+    mesh = dataclasses.replace(mesh, prim_ids=to_device(ids[~simple][np.asarray(mesh.prim_ids)]))
+    return SplitTriangles(mesh=mesh, simple=triangle_list(triangles[simple]), ids=to_device(ids[simple]))

@@ -53,6 +53,7 @@ from jaxrt.bvh.layout import LEAF_COUNT_BITS, leaf_triangles, threaded_nodes
 from jaxrt.bvh.triangle import ShearedRay, barycentrics, hit_distance, permuted_triangles, shear_ray
 from jaxrt.vecmath import component_any, component_max, component_min
 from jaxrt.xla.compaction import in_order
+from jaxrt.xla.upload import to_device
 
 DEFAULT_SLOTS = 1024
 DEFAULT_STEPS_PER_REFILL = 8
@@ -97,10 +98,10 @@ def bvh_from_triangles(
     """Build on the host and upload. `triangles`: (N, 3, 3) world-space vertices."""
     build = build_bvh(triangles, leaf_size=leaf_size, bins=bins)
     return BVH(
-        nodes=jnp.asarray(threaded_nodes(build)),
-        triangles=jnp.asarray(permuted_triangles(leaf_triangles(triangles, build))),
-        prim_ids=jnp.asarray(build.prim_order.astype(np.int32)),
-        n_nodes=jnp.asarray(build.n_nodes, dtype=jnp.int32),
+        nodes=to_device(threaded_nodes(build)),
+        triangles=to_device(permuted_triangles(leaf_triangles(triangles, build))),
+        prim_ids=to_device(build.prim_order.astype(np.int32)),
+        n_nodes=to_device(build.n_nodes, dtype=jnp.int32),
     )
 
 

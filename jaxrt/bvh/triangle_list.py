@@ -36,6 +36,7 @@ from jax import lax
 from jaxrt.bvh.triangle import edge_functions, intersect_triangles, permuted_triangles, shear_ray
 from jaxrt.vecmath import component_any, first_minimum
 from jaxrt.xla.fusion import materialize
+from jaxrt.xla.upload import to_device
 
 __all__ = ["TriangleList", "triangle_list", "list_query", "MAX_TRIANGLES", "CHUNK_RAYS"]
 
@@ -76,7 +77,7 @@ def triangle_list(triangles: np.ndarray) -> TriangleList:
     t = np.asarray(triangles, np.float32).reshape(-1, 9)
     if t.shape[0] == 0:
         raise ValueError("a triangle list needs at least one triangle")
-    return TriangleList(triangles=jnp.asarray(permuted_triangles(t).reshape(3, -1, 9)))
+    return TriangleList(triangles=to_device(permuted_triangles(t).reshape(3, -1, 9)))
 
 
 def _per_ray(blocks: jax.Array, kz: jax.Array) -> jax.Array:

@@ -40,6 +40,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from jaxrt.color import luminance
 from jaxrt.image_io.ldr import read_ldr
+from jaxrt.xla.upload import to_device
 
 __all__ = ["FACE_NAMES", "CubeMap", "cube_map", "cube_mean_luminance", "load_cube_map", "direction_to_face_uv", "cube_radiance"]
 
@@ -69,7 +70,7 @@ def cube_map(faces: ArrayLike, scale: ArrayLike = 1.0) -> CubeMap:
     f = np.asarray(faces, np.float32)
     if f.ndim != 4 or f.shape[0] != 6 or f.shape[1] != f.shape[2] or f.shape[3] != 3:
         raise ValueError(f"faces must be (6, S, S, 3), got {f.shape}")
-    return CubeMap(faces=jnp.asarray(f), scale=jnp.asarray(np.broadcast_to(np.asarray(scale, np.float32), (3,))))
+    return CubeMap(faces=to_device(f), scale=to_device(np.broadcast_to(np.asarray(scale, np.float32), (3,))))
 
 
 def load_cube_map(folder: str | os.PathLike, flip_sides: bool = False, scale: ArrayLike = 1.0) -> CubeMap:

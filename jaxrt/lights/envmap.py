@@ -55,6 +55,7 @@ from jaxrt.image_io import read_image
 from jaxrt.sampling.bilinear2d import Bilinear2D, build_bilinear_2d, pdf_bilinear_2d, sample_bilinear_2d
 from jaxrt.vecmath import atan2, dot, mat_vec, safe_sqrt, sincos
 from jaxrt.xla.fusion import materialize
+from jaxrt.xla.upload import to_device
 
 __all__ = [
     "CONVENTIONS",
@@ -201,9 +202,9 @@ def environment_map(
         raise ValueError("to_world must be a 3x3 rotation matrix")
     scale3 = np.broadcast_to(np.asarray(scale, np.float32), (3,))
     return EnvironmentMap(
-        image=jnp.asarray(img),
-        to_world=jnp.asarray(rot, jnp.float32),
-        scale=jnp.asarray(scale3),
+        image=to_device(img),
+        to_world=to_device(rot, jnp.float32),
+        scale=to_device(scale3),
         dist=build_bilinear_2d(*sampling_knots(img, scale3, convention)),
         convention=convention,
     )

@@ -52,6 +52,7 @@ from jaxtyping import Array, Float
 from jaxrt.errors import JaxrtInputError
 from jaxrt.limits import FLOAT32_MAX
 from jaxrt.vecmath import atan2
+from jaxrt.xla.upload import to_device
 
 __all__ = [
     "IESProfile",
@@ -399,9 +400,9 @@ def ies_table(profile: IESProfile, scale: float = 1.0) -> IESTable:
         vertical = np.repeat(vertical, 2)
         candela = np.repeat(candela, 2, axis=1)
     return IESTable(
-        vertical=jnp.asarray(vertical, jnp.float32),
-        horizontal=jnp.asarray(horizontal, jnp.float32),
-        candela=jnp.asarray(candela * scale, jnp.float32),
+        vertical=to_device(vertical, jnp.float32),
+        horizontal=to_device(horizontal, jnp.float32),
+        candela=to_device(candela * scale, jnp.float32),
     )
 
 

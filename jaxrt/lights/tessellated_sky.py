@@ -27,6 +27,7 @@ from jaxrt.lights.area import sample_triangle
 from jaxrt.lights.cubemap import CubeMap, cube_radiance
 from jaxrt.lights.envmap import EnvironmentMap, direction_to_uv, env_radiance, uv_to_direction
 from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, sample_discrete
+from jaxrt.xla.upload import to_device
 
 __all__ = ["tessellate_sky", "spherical_triangle_solid_angle", "triangle_strata"]
 
@@ -184,11 +185,11 @@ def tessellated_sky_sampler(env, subdivisions: int = 3) -> TessellatedSky:
     grid = _exact_pdf(tri, normal, area, np.asarray(dist.pmf, np.float64), d)
     f32 = jnp.float32
     return TessellatedSky(
-        corners=jnp.asarray(tri, f32),
-        area=jnp.asarray(area, f32),
-        normal=jnp.asarray(normal, f32),
+        corners=to_device(tri, f32),
+        area=to_device(area, f32),
+        normal=to_device(normal, f32),
         dist=dist,
-        mis_pdf=jnp.asarray(grid.reshape(h, w), f32),
+        mis_pdf=to_device(grid.reshape(h, w), f32),
     )
 
 

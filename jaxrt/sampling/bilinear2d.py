@@ -38,6 +38,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, sample_discrete
+from jaxrt.xla.upload import to_device
 
 __all__ = ["Bilinear2D", "build_bilinear_2d", "sample_bilinear_2d", "pdf_bilinear_2d", "sample_linear"]
 
@@ -109,10 +110,10 @@ def build_bilinear_2d(values: ArrayLike, row_y: ArrayLike | None = None) -> Bili
     strip_mass = 0.5 * heights * (prefix[:-1, -1] + prefix[1:, -1])
     total = strip_mass.sum()
     return Bilinear2D(
-        values=jnp.asarray(f / total, jnp.float32),
-        row_y=jnp.asarray(y, jnp.float32),
+        values=to_device(f / total, jnp.float32),
+        row_y=to_device(y, jnp.float32),
         strips=build_discrete(strip_mass),
-        prefix=jnp.asarray(prefix / total, jnp.float32),
+        prefix=to_device(prefix / total, jnp.float32),
         even_rows=bool(np.array_equal(y, np.linspace(0.0, 1.0, rows))),
     )
 

@@ -34,6 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
+from jaxrt.xla.upload import to_device
+
 __all__ = ["DiscreteDistribution", "build_discrete", "sample_discrete", "discrete_pmf"]
 
 # The largest float32 below 1: u_reused stays in [0, 1) even for u == 1.
@@ -93,7 +95,7 @@ def build_discrete(weights: ArrayLike) -> DiscreteDistribution:
     last = int(np.flatnonzero(w > 0)[-1])
     cdf[last:] = 1.0
     return DiscreteDistribution(
-        pmf=jnp.asarray(pmf, jnp.float32), cdf=jnp.asarray(cdf, jnp.float32), last=jnp.int32(last)
+        pmf=to_device(pmf, jnp.float32), cdf=to_device(cdf, jnp.float32), last=to_device(last, np.int32)
     )
 
 

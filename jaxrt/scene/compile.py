@@ -30,6 +30,7 @@ from jaxrt.materials import pack_materials, shared_choices
 from jaxrt.scene.description import SceneDescription
 from jaxrt.scene.types import CompiledScene, Emitters, Geometry, Scene, SceneSpec
 from jaxrt.vocabulary import EMITTER_KINDS, ENVIRONMENT_KINDS, MIS_MODES, RR_MODES
+from jaxrt.xla.upload import to_device
 
 ACCELERATORS = ("auto", "bvh", "list")
 
@@ -138,9 +139,9 @@ def compile_scene(
         radius = np.asarray([m.sphere[1] for m in analytic_spheres], np.float32)
         bvh = dataclasses.replace(bvh, spheres=spheres(center, radius, len(tris)))
         sphere_fields = dict(
-            sphere_center=jnp.asarray(center),
-            sphere_radius=jnp.asarray(radius),
-            sphere_inward=jnp.asarray([m.inward for m in analytic_spheres]),
+            sphere_center=to_device(center),
+            sphere_radius=to_device(radius),
+            sphere_inward=to_device([m.inward for m in analytic_spheres]),
         )
     if analytic_disks:
         center = np.asarray([m.disk[0] for m in analytic_disks], np.float32)
@@ -148,19 +149,19 @@ def compile_scene(
         to_local = np.asarray([m.disk[2] for m in analytic_disks], np.float32)
         bvh = dataclasses.replace(bvh, disks=disks(center, to_local, len(tris) + len(analytic_spheres)))
         sphere_fields.update(
-            disk_center=jnp.asarray(center),
-            disk_axes=jnp.asarray(axes),
-            disk_to_local=jnp.asarray(to_local),
-            disk_flip_v=jnp.asarray([bool(m.disk[3]) for m in analytic_disks]),
+            disk_center=to_device(center),
+            disk_axes=to_device(axes),
+            disk_to_local=to_device(to_local),
+            disk_flip_v=to_device([bool(m.disk[3]) for m in analytic_disks]),
         )
     integrator, max_depth = _integrator_arrays(desc)
     scene = Scene(
         accel=bvh,
         geometry=Geometry(
-            vertices=jnp.asarray(tris),
-            normals=None if normals is None else jnp.asarray(normals, jnp.float32),
-            uvs=None if uvs is None else jnp.asarray(uvs, jnp.float32),
-            material=jnp.asarray(material, jnp.int32),
+            vertices=to_device(tris),
+            normals=None if normals is None else to_device(normals, jnp.float32),
+            uvs=None if uvs is None else to_device(uvs, jnp.float32),
+            material=to_device(material, jnp.int32),
             **sphere_fields,
         ),
         materials=table,
@@ -203,14 +204,14 @@ def _integrator_arrays(desc: SceneDescription) -> tuple[dict, int]:
     so changing one does not recompile) and its static loop bound."""
     params = desc.integrator.params
     if desc.integrator.kind != "path":
-        arrays = {k: jnp.asarray(v, jnp.float32) for k, v in params.items() if isinstance(v, (int, float))}
+        arrays = {k: to_device(v, jnp.float32) for k, v in params.items() if isinstance(v, (int, float))}
         return arrays, 0
     arrays = {
-        "mis": jnp.asarray(MIS_MODES.index(params["mis"]), jnp.int32),
-        "mis_beta": jnp.asarray(params["mis_beta"], jnp.float32),
-        "rr": jnp.asarray(RR_MODES.index(params["rr"]), jnp.int32),
-        "rr_p": jnp.asarray(params["rr_p"], jnp.float32),
-        "rr_depth": jnp.asarray(params["rr_depth"], jnp.int32),
+        "mis": to_device(MIS_MODES.index(params["mis"]), jnp.int32),
+        "mis_beta": to_device(params["mis_beta"], jnp.float32),
+        "rr": to_device(RR_MODES.index(params["rr"]), jnp.int32),
+        "rr_p": to_device(params["rr_p"], jnp.float32),
+        "rr_depth": to_device(params["rr_depth"], jnp.int32),
     }
     return arrays, int(params["max_depth"])
 
@@ -260,11 +261,11 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         two_sided = np.concatenate(
             [np.full(prims(m), bool(m.emitter and m.emitter.two_sided)) for m in shapes]
         )
-        fields["area_radiance"] = jnp.asarray(radiance, jnp.float32)
-        fields["area_two_sided"] = jnp.asarray(two_sided)
+        fields["area_radiance"] = to_device(radiance, jnp.float32)
+        fields["area_two_sided"] = to_device(two_sided)
         # Which emissive shape each primitive belongs to: selection that treats a
         # shape as one emitter (light_selection: uniform_emitter) needs it.
-        fields["area_emitter"] = jnp.asarray(
+        fields["area_emitter"] = to_device(
             np.concatenate([np.full(prims(m), _index_of(m, emissive)) for m in shapes]), jnp.int32
         )
         counts["area"] = len(emissive)
@@ -273,23 +274,23 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
             owner = np.concatenate(
                 [np.full(prims(m), _index_of(m, sphere_lights)) for m in shapes]
             )
-            fields["sphere_center"] = jnp.asarray([m.sphere[0] for m in sphere_lights], jnp.float32)
-            fields["sphere_radius"] = jnp.asarray([m.sphere[1] for m in sphere_lights], jnp.float32)
-            fields["sphere_of_triangle"] = jnp.asarray(owner, jnp.int32)
+            fields["sphere_center"] = to_device([m.sphere[0] for m in sphere_lights], jnp.float32)
+            fields["sphere_radius"] = to_device([m.sphere[1] for m in sphere_lights], jnp.float32)
+            fields["sphere_of_triangle"] = to_device(owner, jnp.int32)
     by_kind = {k: [e for e in desc.emitters if e.kind == k] for k in EMITTER_KINDS}
     if by_kind["point"]:
         points = by_kind["point"]
-        fields["point_position"] = jnp.asarray([e.params["position"] for e in points], jnp.float32)
-        fields["point_intensity"] = jnp.asarray([e.params["intensity"] for e in points], jnp.float32)
+        fields["point_position"] = to_device([e.params["position"] for e in points], jnp.float32)
+        fields["point_intensity"] = to_device([e.params["intensity"] for e in points], jnp.float32)
         if any("ies" in e.params for e in points):
             fields["point_ies"] = tuple(
                 ies_table(e.params["ies"], e.params["ies_scale"]) if "ies" in e.params else None for e in points
             )
-            fields["point_ies_frame"] = jnp.asarray(
+            fields["point_ies_frame"] = to_device(
                 [e.params.get("ies_frame", np.eye(3)) for e in points], jnp.float32
             )
             # Flux over that of an isotropic 1 cd source (4 pi lm), for light selection.
-            fields["point_flux_factor"] = jnp.asarray(
+            fields["point_flux_factor"] = to_device(
                 [e.params["ies_flux_lm"] / (4 * np.pi) if "ies" in e.params else 1.0 for e in points], jnp.float32
             )
     if by_kind["spot"]:
@@ -297,20 +298,20 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         inner = np.radians([e.params["inner_angle"] for e in spots])
         outer = np.radians([e.params["outer_angle"] for e in spots])
         f32 = jnp.float32
-        fields["spot_position"] = jnp.asarray([e.params["position"] for e in spots], f32)
-        fields["spot_direction"] = jnp.asarray([e.params["direction"] for e in spots], f32)
-        fields["spot_intensity"] = jnp.asarray([e.params["intensity"] for e in spots], f32)
-        fields["spot_cos_inner"] = jnp.asarray(np.cos(inner), f32)
-        fields["spot_cos_outer"] = jnp.asarray(np.cos(outer), f32)
-        fields["spot_inner"] = jnp.asarray(inner, f32)
-        fields["spot_outer"] = jnp.asarray(outer, f32)
-        fields["spot_falloff"] = jnp.asarray([FALLOFF_CODES[e.params["falloff"]] for e in spots], jnp.int32)
+        fields["spot_position"] = to_device([e.params["position"] for e in spots], f32)
+        fields["spot_direction"] = to_device([e.params["direction"] for e in spots], f32)
+        fields["spot_intensity"] = to_device([e.params["intensity"] for e in spots], f32)
+        fields["spot_cos_inner"] = to_device(np.cos(inner), f32)
+        fields["spot_cos_outer"] = to_device(np.cos(outer), f32)
+        fields["spot_inner"] = to_device(inner, f32)
+        fields["spot_outer"] = to_device(outer, f32)
+        fields["spot_falloff"] = to_device([FALLOFF_CODES[e.params["falloff"]] for e in spots], jnp.int32)
         if any("ies" in e.params for e in spots):
             # Selection's power integrates the table itself (jaxrt.lights.spot.spot_power).
             fields["spot_ies"] = tuple(
                 ies_table(e.params["ies"], e.params["ies_scale"]) if "ies" in e.params else None for e in spots
             )
-            fields["spot_ies_frame"] = jnp.asarray([e.params.get("ies_frame", np.eye(3)) for e in spots], f32)
+            fields["spot_ies_frame"] = to_device([e.params.get("ies_frame", np.eye(3)) for e in spots], f32)
     if by_kind["projector"]:
         fields["projectors"] = tuple(
             projector(e.params["position"], e.params["direction"], e.params["up"], e.params["intensity"],
@@ -319,12 +320,12 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         )
     if by_kind["directional"]:
         d = np.asarray([e.params["direction"] for e in by_kind["directional"]], float)
-        fields["directional_direction"] = jnp.asarray(d / np.linalg.norm(d, axis=-1, keepdims=True), jnp.float32)
-        fields["directional_irradiance"] = jnp.asarray(
+        fields["directional_direction"] = to_device(d / np.linalg.norm(d, axis=-1, keepdims=True), jnp.float32)
+        fields["directional_irradiance"] = to_device(
             [e.params["irradiance"] for e in by_kind["directional"]], jnp.float32
         )
     if by_kind["constant"]:
-        fields["constant_radiance"] = jnp.asarray(
+        fields["constant_radiance"] = to_device(
             np.sum([np.broadcast_to(e.params["radiance"], (3,)) for e in by_kind["constant"]], axis=0), jnp.float32
         )
     if by_kind["envmap"]:

@@ -1,0 +1,129 @@
+"""Compiled programs kept on disk by jaxrt's own key, so that a later process skips
+tracing and lowering as well as XLA's compile.
+
+XLA's persistent cache (:mod:`jaxrt.xla.compile_cache`) is keyed by the lowered
+program, so even a hit costs the Python trace and the lowering, about 0.8 s of the
+README's 256x256 Cornell box (trace 0.54 s, lowering 0.28 s, against 0.24 s to load
+the executable).  Here the key is what determines the program before it is traced:
+
+- the caller's key parts (the scene's static spec, the pytree structure and the
+  leaves' shapes and dtypes, the device count, static sizes);
+- the bytes of every ``.py`` file of the jaxrt package, so any change of jaxrt's
+  code is a miss, and the values of the package's module-level UPPER_CASE constants,
+  so a constant set at run time (tests do) is a miss too;
+- jax and jaxlib versions, ``XLA_FLAGS``, ``jax_enable_x64``, the devices, and the
+  CPU's feature flags (an executable holds machine code for them).
+
+A function replaced at run time (monkeypatching) is *not* seen, which is why only the
+command line asks for this cache; the Python API traces every new process.  A file
+that cannot be read back (truncated, another jaxlib) is compiled afresh and
+rewritten, and one JAX cannot serialise is simply not filed: the cache never fails
+a render.  An entry holds machine code, so the folder must be as trusted as JAX's own
+cache beside it.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import pickle
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+FOLDER = "jaxrt-programs"
+
+
+@functools.cache
+def _source_digest() -> str:
+    package = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        h.update(str(path.relative_to(package)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _plain(value) -> bool:
+    if isinstance(value, tuple):
+        return all(_plain(v) for v in value)
+    return isinstance(value, (bool, int, float, str))
+
+
+def _constants() -> list:
+    """Module-level UPPER_CASE constants of the loaded jaxrt modules, by name."""
+    out = []
+    for name in sorted(m for m in list(sys.modules) if m == "jaxrt" or m.startswith("jaxrt.")):
+        module = sys.modules[name]
+        for attr, value in sorted(vars(module).items()):
+            if attr.isupper() and _plain(value):
+                out.append((name, attr, repr(value)))
+    return out
+
+
+@functools.cache
+def _cpu_flags() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next((line for line in f if line.startswith("flags")), "")
+    except OSError:
+        import platform
+
+        return platform.processor() or platform.machine()
+
+
+def program_key(parts) -> str:
+    """The text a program is filed under (hashed for its name, compared on load)."""
+    import jax
+    import jaxlib
+
+    devices = [(d.platform, d.device_kind) for d in jax.devices()]
+    return repr(
+        (
+            parts, _source_digest(), _constants(), jax.__version__, jaxlib.__version__,
+            os.environ.get("XLA_FLAGS", ""), bool(jax.config.jax_enable_x64), devices, _cpu_flags(),
+        )
+    )  # fmt: skip
+
+
+def load_or_compile(directory: Path, parts, lower: Callable):
+    """The compiled program for `parts`: read from `directory` when filed there,
+    else ``lower().compile()``, filed for the next process.
+
+    **Arguments:**
+
+    - `directory`: the compilation-cache folder; programs go in its ``jaxrt-programs``.
+    - `parts`: a repr-able description of everything static the program depends on,
+      beyond jaxrt's code and the environment (which :func:`program_key` adds).
+    - `lower`: returns the ``jax.stages.Lowered`` program.
+
+    **Returns:** a ``jax.stages.Compiled``.
+    """
+    import jax
+    from jax.experimental import serialize_executable
+
+    key = program_key(parts)
+    path = Path(directory) / FOLDER / (hashlib.sha256(key.encode()).hexdigest() + ".pkl")
+    try:
+        with open(path, "rb") as f:
+            stored_key, device_ids, payload, in_tree, out_tree = pickle.load(f)
+        if stored_key == key:
+            by_id = {d.id: d for d in jax.devices()}
+            devices = [by_id[i] for i in device_ids]
+            return serialize_executable.deserialize_and_load(payload, in_tree, out_tree, execution_devices=devices)
+    except FileNotFoundError:
+        pass
+    except Exception:  # noqa: BLE001  (an unreadable entry is compiled again and overwritten)
+        pass
+    compiled = lower().compile()
+    try:
+        device_ids = [d.id for d in compiled.runtime_executable().local_devices()]
+        entry = pickle.dumps((key, device_ids, *serialize_executable.serialize(compiled)))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_bytes(entry)
+        os.replace(tmp, path)
+    except Exception:  # noqa: BLE001  (a program JAX cannot serialise, or a folder we cannot write)
+        pass
+    return compiled

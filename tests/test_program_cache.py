@@ -1,0 +1,112 @@
+"""Compiled programs filed on disk by jaxrt's own key (jaxrt/xla/program_cache.py):
+read back instead of traced, refiled when unreadable, and missed whenever what the
+program depends on changes.  tests/test_cli.py runs the console script twice and sees
+the second run read the render pass without tracing it."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxrt.integrators import path_refill
+from jaxrt.xla import program_cache
+from jaxrt.xla.program_cache import load_or_compile, program_key
+
+
+def _affine(x):
+    return 2.0 * x + 1.0
+
+
+class _Lowering:
+    """The `lower` argument, counting its calls."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self):
+        self.calls += 1
+        return jax.jit(_affine).lower(jnp.zeros(5, jnp.float32))
+
+
+def test_a_filed_program_is_read_back_without_lowering(tmp_path):
+    x = jnp.arange(5, dtype=jnp.float32)
+    first, second = _Lowering(), _Lowering()
+
+    compiled = load_or_compile(tmp_path, ("affine", 5), first)
+    loaded = load_or_compile(tmp_path, ("affine", 5), second)
+
+    assert (first.calls, second.calls) == (1, 0)
+    assert len(list((tmp_path / program_cache.FOLDER).glob("*.pkl"))) == 1
+    np.testing.assert_array_equal(np.asarray(loaded(x)), np.asarray(compiled(x)))
+    np.testing.assert_array_equal(np.asarray(loaded(x)), 2 * np.arange(5) + 1)
+
+
+def test_other_parts_are_another_program(tmp_path):
+    load_or_compile(tmp_path, ("affine", 5), _Lowering())
+    other = _Lowering()
+
+    load_or_compile(tmp_path, ("affine", 6), other)
+
+    assert other.calls == 1
+    assert len(list((tmp_path / program_cache.FOLDER).glob("*.pkl"))) == 2
+
+
+def test_an_unreadable_entry_is_compiled_again_and_refiled(tmp_path):
+    load_or_compile(tmp_path, ("affine", 5), _Lowering())
+    (entry,) = (tmp_path / program_cache.FOLDER).glob("*.pkl")
+    entry.write_bytes(entry.read_bytes()[:100])  # truncated, as by a full disk
+    again, after = _Lowering(), _Lowering()
+
+    compiled = load_or_compile(tmp_path, ("affine", 5), again)
+    load_or_compile(tmp_path, ("affine", 5), after)
+
+    assert (again.calls, after.calls) == (1, 0)
+    np.testing.assert_array_equal(np.asarray(compiled(jnp.ones(5))), 3.0)
+
+
+def test_an_unwritable_folder_still_gives_the_program(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")  # a file where the folder should go
+    lowering = _Lowering()
+
+    compiled = load_or_compile(blocker, ("affine", 5), lowering)
+
+    assert lowering.calls == 1
+    np.testing.assert_array_equal(np.asarray(compiled(jnp.zeros(5))), 1.0)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        pytest.param(lambda mp: mp.setattr(path_refill, "PATHS_PER_SLOT", path_refill.PATHS_PER_SLOT + 1),
+                     id="a module constant set at run time"),  # fmt: skip
+        pytest.param(lambda mp: mp.setattr(program_cache, "_source_digest", lambda: "edited"), id="jaxrt's source"),
+        pytest.param(lambda mp: mp.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false"), id="XLA flags"),
+        pytest.param(lambda mp: mp.setattr(jax, "__version__", "0.0.1"), id="the jax version"),
+    ],
+)
+def test_the_key_changes_with_what_the_program_depends_on(monkeypatch, change):
+    before = program_key(("affine", 5))
+
+    change(monkeypatch)
+
+    assert program_key(("affine", 5)) != before
+
+
+def test_the_key_is_the_same_in_another_process():
+    """Nothing in the key may vary between processes (an address in a repr did once):
+    the same parts give the same key in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    code = (
+        "import jaxrt.integrators.path_refill, jaxrt.progressive;"
+        "from jaxrt.xla.program_cache import program_key; print(program_key(('affine', 5)))"
+    )
+    keys = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True).stdout
+        for _ in range(2)
+    ]
+    assert keys[0] == keys[1] and "affine" in keys[0]
