@@ -110,3 +110,38 @@ def test_the_key_is_the_same_in_another_process():
         for _ in range(2)
     ]
     assert keys[0] == keys[1] and "affine" in keys[0]
+
+
+_PROCESS = """
+import sys
+import jax, jax.numpy as jnp, numpy as np
+jax.config.update("jax_compilation_cache_dir", sys.argv[1])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+from jaxrt.xla.program_cache import load_or_compile
+lower = lambda: jax.jit(lambda x: jnp.sin(x) * 2 + jnp.cos(x[::-1])).lower(jnp.zeros(1000))
+out = load_or_compile(sys.argv[2], ("sin-cos", 1000), lower)(jnp.ones(1000))
+np.testing.assert_allclose(np.asarray(out), 2 * np.sin(1.0) + np.cos(1.0), rtol=1e-6)
+"""
+
+
+def test_a_program_from_xlas_persistent_cache_is_not_filed(tmp_path):
+    """jaxlib's CPU executables loaded from XLA's persistent cache fail when run after
+    being serialised again (experiments/repro_reserialize.py).  A process whose compile
+    was such a hit must not file it, and every process's program must run."""
+    import subprocess
+    import sys
+
+    xla_cache, first, second = tmp_path / "xla", tmp_path / "programs-1", tmp_path / "programs-2"
+
+    def run(programs):
+        proc = subprocess.run([sys.executable, "-c", _PROCESS, str(xla_cache), str(programs)],
+                              capture_output=True, text=True, timeout=300)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-3000:]
+
+    run(first)  # compiled: filed in first, and in XLA's cache
+    run(second)  # XLA's cache hit: nothing filed in second
+    run(first)  # read back from first
+    run(second)  # still runs
+
+    assert len(list((first / program_cache.FOLDER).glob("*.pkl"))) == 1
+    assert not (second / program_cache.FOLDER).exists()

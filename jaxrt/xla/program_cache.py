@@ -14,6 +14,11 @@ the executable).  Here the key is what determines the program before it is trace
 - jax and jaxlib versions, ``XLA_FLAGS``, ``jax_enable_x64``, the devices, and the
   CPU's feature flags (an executable holds machine code for them).
 
+Only a program XLA compiled in this process is filed: one that XLA's persistent cache
+served cannot be serialised again (jaxlib's CPU executables then lack their kernels),
+so a scene whose XLA cache entry predates this cache is traced until its program is
+compiled afresh.
+
 A function replaced at run time (monkeypatching) is *not* seen, which is why only the
 command line asks for this cache; the Python API traces every new process.  A file
 that cannot be read back (truncated, another jaxlib) is compiled afresh and
@@ -73,6 +78,27 @@ def _cpu_flags() -> str:
         return platform.processor() or platform.machine()
 
 
+_HITS = [0]
+
+
+def _count_hit(name: str, **_) -> None:
+    if name == "/jax/compilation_cache/cache_hits":
+        _HITS[0] += 1
+
+
+@functools.cache
+def _listen() -> None:
+    import jax.monitoring
+
+    jax.monitoring.register_event_listener(_count_hit)
+
+
+def _xla_cache_hits() -> int:
+    """Programs loaded from XLA's persistent cache in this process so far."""
+    _listen()
+    return _HITS[0]
+
+
 def program_key(parts) -> str:
     """The text a program is filed under (hashed for its name, compared on load)."""
     import jax
@@ -116,7 +142,13 @@ def load_or_compile(directory: Path, parts, lower: Callable):
         pass
     except Exception:  # noqa: BLE001  (an unreadable entry is compiled again and overwritten)
         pass
+    hits = _xla_cache_hits()
     compiled = lower().compile()
+    if _xla_cache_hits() != hits:
+        # Loaded from XLA's persistent cache: serialised again, such an executable
+        # fails when run ("Function ... not found"; experiments/repro_reserialize.py),
+        # so only a program XLA compiled here is filed.
+        return compiled
     try:
         device_ids = [d.id for d in compiled.runtime_executable().local_devices()]
         entry = pickle.dumps((key, device_ids, *serialize_executable.serialize(compiled)))
