@@ -4,7 +4,8 @@ Run (from the repository root):
 
     python experiments/bench_compile.py                    # every bundled scene
     python experiments/bench_compile.py --only cornell-box thinlens
-    python experiments/bench_compile.py --flags "--xla_backend_optimization_level=1"
+    python experiments/bench_compile.py --flags="--xla_backend_optimization_level=1"
+    python experiments/bench_compile.py --only cornell-box --baseline-pythonpath /tmp/old  # a worktree
 
 Every scene of ``scenes/*.yaml`` and ``scenes/mitsuba/*.xml`` is loaded in a fresh
 process with the compilation cache off, and its sample pass (the program a render
@@ -100,24 +101,34 @@ def _timed(cmd: list[str], env: dict, cwd: pathlib.Path) -> tuple[float, str]:
     return wall, proc.stderr
 
 
-def cached_run(repeats: int) -> dict:
-    """The README's second command, cold then cached, in a scratch folder."""
+def cached_run(repeats: int, baseline: str | None = None) -> dict:
+    """The README's second command, cold then cached, in a scratch folder; with
+    `baseline` (a PYTHONPATH holding other code), that code's runs alternate with
+    this one's, each with its own cache."""
+    variants = {"this code": None} | ({"baseline": baseline} if baseline else {})
     with tempfile.TemporaryDirectory() as tmp:
-        cache = str(pathlib.Path(tmp) / "cache")
-        env = _env(cache=cache)
+        out = {}
+        for name, path in variants.items():
+            env = _env(cache=str(pathlib.Path(tmp) / f"cache-{len(out)}"))
+            if path:
+                env["PYTHONPATH"] = path
+            out[name] = {"env": env, "runs": []}
         cmd = [sys.executable, "-m", "jaxrt.cli", "render", str(ROOT / "scenes" / "cornell-box.yaml"),
                "--spp", "32", "--out", str(pathlib.Path(tmp) / "cornell.png"), "--quiet"]  # fmt: skip
-        runs = []
         for i in range(repeats + 1):
-            wall, err = _timed(cmd, env, pathlib.Path(tmp))
-            m = re.search(r"render ([\d.]+) s, compile ([\d.]+) s", err)
-            runs.append({"cache": "empty" if i == 0 else "filled", "wall_s": wall,
-                         "render_s": float(m.group(1)), "compile_s": float(m.group(2))})  # fmt: skip
-        imports = {}
-        for name in ("jax", "jaxrt"):
-            walls = [_timed([sys.executable, "-c", f"import {name}"], env, pathlib.Path(tmp))[0] for _ in range(3)]
-            imports[name] = min(walls)
-    return {"runs": runs, "imports": imports}
+            for v in out.values():
+                wall, err = _timed(cmd, v["env"], pathlib.Path(tmp))
+                m = re.search(r"render ([\d.]+) s, compile ([\d.]+) s", err)
+                v["runs"].append({"cache": "empty" if i == 0 else "filled", "wall_s": wall,
+                                  "render_s": float(m.group(1)), "compile_s": float(m.group(2))})  # fmt: skip
+        for v in out.values():
+            v["imports"] = {}
+            for module in ("jax", "jaxrt"):
+                walls = [_timed([sys.executable, "-c", f"import {module}"], v["env"], pathlib.Path(tmp))[0]
+                         for _ in range(3)]  # fmt: skip
+                v["imports"][module] = min(walls)
+            del v["env"]
+    return out
 
 
 def _geomean(xs: list[float]) -> float:
@@ -130,6 +141,7 @@ def main() -> None:
     parser.add_argument("--flags", default="", help="XLA flags for a variant measured beside the baseline")
     parser.add_argument("--repeats", type=int, default=3, help="cached runs of the README's command")
     parser.add_argument("--no-cached-run", action="store_true")
+    parser.add_argument("--baseline-pythonpath", help="PYTHONPATH of other code whose cached runs alternate with these")
     args = parser.parse_args()
 
     rows = []
@@ -167,17 +179,20 @@ def main() -> None:
 
     result = {"flags": args.flags, "scenes": rows}
     if not args.no_cached_run:
-        cached = cached_run(args.repeats)
+        cached = cached_run(args.repeats, args.baseline_pythonpath)
         result["cached_run"] = cached
         print("\n`jaxrt render scenes/cornell-box.yaml --spp 32 --out cornell.png`, process wall time:\n")
-        print("| cache | wall s | render s | compile s |")
-        print("|---|---|---|---|")
-        for r in cached["runs"]:
-            print(f"| {r['cache']} | {r['wall_s']:.2f} | {r['render_s']:.2f} | {r['compile_s']:.2f} |")
-        filled = [r["wall_s"] for r in cached["runs"] if r["cache"] == "filled"]
-        print(f"\nCached: fastest {min(filled):.2f} s, median {sorted(filled)[len(filled) // 2]:.2f} s. "
-              f"Fresh interpreter: `import jax` {cached['imports']['jax']:.2f} s, "
-              f"`import jaxrt` {cached['imports']['jaxrt']:.2f} s (fastest of 3).")  # fmt: skip
+        print("| code | cache | wall s | render s | compile s |")
+        print("|---|---|---|---|---|")
+        for name, v in cached.items():
+            for r in v["runs"]:
+                print(f"| {name} | {r['cache']} | {r['wall_s']:.2f} | {r['render_s']:.2f} | {r['compile_s']:.2f} |")
+        print()
+        for name, v in cached.items():
+            filled = sorted(r["wall_s"] for r in v["runs"] if r["cache"] == "filled")
+            print(f"- {name}: cached runs fastest {filled[0]:.2f} s, median {filled[len(filled) // 2]:.2f} s; "
+                  f"fresh interpreter `import jax` {v['imports']['jax']:.2f} s, "
+                  f"`import jaxrt` {v['imports']['jaxrt']:.2f} s (fastest of 3).")  # fmt: skip
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "bench_compile.json").write_text(json.dumps(result, indent=1))
 

@@ -117,10 +117,15 @@ def mitsuba_worker(problem: dict) -> dict:
 
 def jaxrt_worker(problem: dict) -> dict:
     """`jaxrt.fit` on one config (run in its own process)."""
+    import jax
+
     import jaxrt
     from jaxrt.fitting import load_fit_config
     from jaxrt.xla.compile_cache import enable_compile_cache
 
+    # Imports and the backend's start before the clock, as Mitsuba's import and
+    # set_variant are (`import jaxrt` alone no longer imports JAX).
+    jax.devices()
     enable_compile_cache(problem["cache"])
     t0 = time.perf_counter()
     cfg = load_fit_config(problem["config"])

@@ -225,7 +225,8 @@ def _fit(args) -> int:
     state = "interrupted" if result.interrupted else ("converged" if result.converged else "stopped at max_steps")
     print(
         f"wrote {result.out}: {state} after {result.steps} steps, loss {result.best_loss:.4g}, "
-        f"{result.seconds:.1f} s ({result.first_step_seconds:.1f} s in the first step, compiling)",
+        f"{result.seconds:.1f} s ({result.first_step_seconds:.1f} s to the end of the first step, "
+        "tracing and compiling)",
         file=sys.stderr,
     )
     return 130 if result.interrupted else 0

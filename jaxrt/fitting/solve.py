@@ -52,8 +52,9 @@ class FitResult:
       in the solver's coordinates), ``spp``, ``seconds`` (since the start),
       ``parameters`` (name -> list; those of more than ``HISTORY_MAX_SCALARS``
       scalars, such as texels, only in `parameters`).
-    - `steps`, `seconds` (wall time, compilation included), `first_step_seconds`
-      (the first step, which compiles the programs), `converged`, `interrupted`.
+    - `steps`, `seconds` (wall time from the solver's init on, compilation
+      included; loading the problem is not), `first_step_seconds` (the init and the
+      first step, which trace and compile the programs), `converged`, `interrupted`.
     - `out`: the results folder, if one was written.
     """
 
@@ -153,6 +154,9 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     options: dict[str, Any] = {"jac": "fwd"} if least_squares else {}
     tags: frozenset = frozenset()
     init = eqx.filter_jit(lambda y, a: solver.init(fn, y, a, options, f_struct, aux_struct, tags))
+    # The clock starts before the solver's init, whose trace and compile are part of
+    # the wait (several seconds: Gauss-Newton's init traces the linearised residual).
+    start = time.perf_counter()
     # The step's outputs come back placed on the host devices' mesh (the render inside
     # is sharded over it), and inputs placed otherwise than the last call's compile the
     # step again; so the iterate and the state go through the host (a few hundred kB)
@@ -176,7 +180,6 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     def values(zz) -> dict[str, np.ndarray]:
         return {n: np.asarray(v, np.float64) for n, v in coords.to_values(jnp.asarray(zz)).items()}
 
-    start = time.perf_counter()
     history: list[dict] = []
     best = (np.inf, values(z))
     converged = interrupted = False
@@ -192,12 +195,11 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
         for step in range(cfg.max_steps):
             if cfg.solver == "adam":
                 args = args_at(step, spp)
-            t0 = time.perf_counter()
             z_before = z
             z, dynamic, loss, grad_norm, done = place(step_fn(z, args, dynamic))
             loss, grad_norm = float(loss), float(grad_norm)
             if step == 0:
-                first_step_seconds = time.perf_counter() - t0
+                first_step_seconds = time.perf_counter() - start  # the solver's init included
             # Adam's state holds the loss before its update; the others' at the new point.
             at = z_before if cfg.solver == "adam" else z
             current = values(at)
