@@ -30,7 +30,7 @@ from jaxrt.scene.compile import compile_scene
 from jaxrt.scene.load import load_description
 from jaxrt.scene.types import CompiledScene, Scene, SceneSpec
 from jaxrt.xla.compile_cache import enable_compile_cache
-from jaxrt.xla.program_cache import load_or_compile
+from jaxrt.xla.program_cache import load_or_compile, tagged
 from jaxrt.xla.upload import to_device
 
 
@@ -199,14 +199,19 @@ def _compiled_pass(scene: Scene, spec: SceneSpec, args, program_cache: bool = Fa
     # (JAXRT_CACHE_DIR= turns it off; a cache the caller configured is kept).
     directory = enable_compile_cache()
     start = time.perf_counter()
-    if _uses_refill(spec):
-        lower = lambda: _jitted_refill_pass.lower(scene, spec, slots, *args)  # noqa: E731
-    else:
-        lower = lambda: _jitted_pass.lower(scene, spec, *args)  # noqa: E731
     if program_cache and directory is not None:
+
+        def lower(tag: str):
+            if _uses_refill(spec):
+                jitted = jax.jit(tagged(_refill_pass, tag), static_argnums=(1, 2), donate_argnums=(6, 7))
+                return jitted.lower(scene, spec, slots, *args)
+            return jax.jit(tagged(_sample_pass, tag), static_argnums=1, donate_argnums=(4, 5)).lower(scene, spec, *args)
+
         compiled = load_or_compile(directory, ("sample pass", *cache_key), lower)
+    elif _uses_refill(spec):
+        compiled = _jitted_refill_pass.lower(scene, spec, slots, *args).compile()
     else:
-        compiled = lower().compile()
+        compiled = _jitted_pass.lower(scene, spec, *args).compile()
     _compiled[cache_key] = compiled
     return compiled, time.perf_counter() - start
 

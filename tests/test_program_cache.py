@@ -12,7 +12,7 @@ import pytest
 
 from jaxrt.integrators import path_refill
 from jaxrt.xla import program_cache
-from jaxrt.xla.program_cache import load_or_compile, program_key
+from jaxrt.xla.program_cache import load_or_compile, program_key, tagged
 
 
 def _affine(x):
@@ -25,9 +25,9 @@ class _Lowering:
     def __init__(self):
         self.calls = 0
 
-    def __call__(self):
+    def __call__(self, tag):
         self.calls += 1
-        return jax.jit(_affine).lower(jnp.zeros(5, jnp.float32))
+        return jax.jit(tagged(_affine, tag)).lower(jnp.zeros(5, jnp.float32))
 
 
 def test_a_filed_program_is_read_back_without_lowering(tmp_path):
@@ -117,31 +117,90 @@ import sys
 import jax, jax.numpy as jnp, numpy as np
 jax.config.update("jax_compilation_cache_dir", sys.argv[1])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
-from jaxrt.xla.program_cache import load_or_compile
-lower = lambda: jax.jit(lambda x: jnp.sin(x) * 2 + jnp.cos(x[::-1])).lower(jnp.zeros(1000))
+from jaxrt.xla import program_cache
+from jaxrt.xla.program_cache import load_or_compile, tagged
+def sin_cos(x):
+    return jnp.sin(x) * 2 + jnp.cos(x[::-1])
+lower = lambda tag: jax.jit(tagged(sin_cos, tag)).lower(jnp.zeros(1000))
+if len(sys.argv) > 3:  # as if jaxrt's code had changed: another key of ours, same program
+    program_cache._source_digest = lambda: sys.argv[3]
 out = load_or_compile(sys.argv[2], ("sin-cos", 1000), lower)(jnp.ones(1000))
 np.testing.assert_allclose(np.asarray(out), 2 * np.sin(1.0) + np.cos(1.0), rtol=1e-6)
 """
 
 
-def test_a_program_from_xlas_persistent_cache_is_not_filed(tmp_path):
+def test_programs_are_filed_beside_xlas_persistent_cache_and_run(tmp_path):
     """jaxlib's CPU executables loaded from XLA's persistent cache fail when run after
-    being serialised again (experiments/repro_reserialize.py).  A process whose compile
-    was such a hit must not file it, and every process's program must run."""
+    being serialised again (experiments/repro_reserialize.py).  So a program of ours is
+    compiled under a name of its key, a miss for XLA's cache too: after jaxrt's code
+    changed (a new key, the same program) it is compiled and filed again, and a
+    process whose compile was nevertheless an XLA hit files nothing.  Every filed
+    program must run in a later process."""
     import subprocess
     import sys
 
     xla_cache, first, second = tmp_path / "xla", tmp_path / "programs-1", tmp_path / "programs-2"
 
-    def run(programs):
-        proc = subprocess.run([sys.executable, "-c", _PROCESS, str(xla_cache), str(programs)],
+    def run(programs, *digest):
+        proc = subprocess.run([sys.executable, "-c", _PROCESS, str(xla_cache), str(programs), *digest],
                               capture_output=True, text=True, timeout=300)  # fmt: skip
         assert proc.returncode == 0, proc.stderr[-3000:]
 
-    run(first)  # compiled: filed in first, and in XLA's cache
-    run(second)  # XLA's cache hit: nothing filed in second
-    run(first)  # read back from first
-    run(second)  # still runs
+    def filed(programs):
+        return sorted(p.name for p in (programs / program_cache.FOLDER).glob("*.pkl"))
 
-    assert len(list((first / program_cache.FOLDER).glob("*.pkl"))) == 1
+    run(first)  # compiled: filed in first, and in XLA's cache under the tagged name
+    run(first, "edited")  # jaxrt "changed": another key, compiled afresh and filed
+    assert len(filed(first)) == 2
+    run(second)  # an XLA cache hit for this key (the first run's): nothing filed
     assert not (second / program_cache.FOLDER).exists()
+    run(first)  # both filed programs read back and run
+    run(first, "edited")
+    run(second)
+    assert len(filed(first)) == 2
+
+
+def test_tables_are_read_back_and_recomputed_when_unreadable_or_changed(tmp_path, monkeypatch):
+    """jaxrt/xla/table_cache.py: the host tables (rough plastic's integrals) a later
+    process reads instead of computing."""
+    from jaxrt.xla.table_cache import FOLDER, cached_tables
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"transmittance": np.linspace(0.1, 0.9, 64), "internal": np.float64(0.25)}
+
+    first = cached_tables(("plastic", 1.5, 0.2), compute, tmp_path)
+    again = cached_tables(("plastic", 1.5, 0.2), compute, tmp_path)
+    other = cached_tables(("plastic", 1.5, 0.3), compute, tmp_path)
+    assert len(calls) == 2  # the repeat was read back
+    np.testing.assert_array_equal(again["transmittance"], first["transmittance"])
+    assert float(again["internal"]) == 0.25 and set(other) == {"transmittance", "internal"}
+
+    for entry in (tmp_path / FOLDER).glob("*.npz"):
+        entry.write_bytes(b"not a zip file")
+    cached_tables(("plastic", 1.5, 0.2), compute, tmp_path)
+    monkeypatch.setattr(program_cache, "_source_digest", lambda: "edited")
+    cached_tables(("plastic", 1.5, 0.2), compute, tmp_path)
+    assert len(calls) == 4  # unreadable, then jaxrt's code "changed"
+
+
+def test_the_rough_plastic_tables_read_back_equal_the_computed_ones(tmp_path, monkeypatch):
+    import functools
+
+    from jaxrt.bsdfs import specular_albedo
+    from jaxrt.xla.table_cache import FOLDER, cached_tables
+
+    tables = specular_albedo.mitsuba_plastic_tables.__wrapped__  # past the in-process lru_cache
+    monkeypatch.setattr(specular_albedo, "cached_tables", lambda parts, compute: compute())
+    computed = tables(1.5, 0.2, 1, 1, 16)
+    monkeypatch.setattr(specular_albedo, "cached_tables", functools.partial(cached_tables, directory=tmp_path))
+    filed = tables(1.5, 0.2, 1, 1, 16)
+    monkeypatch.setattr(specular_albedo, "specular_albedo", None)  # reading back computes nothing
+    read = tables(1.5, 0.2, 1, 1, 16)
+
+    assert len(list((tmp_path / FOLDER).glob("*.npz"))) == 1
+    for result in (filed, read):
+        np.testing.assert_array_equal(result[0], computed[0])
+        assert result[1] == computed[1] and not result[0].flags.writeable

@@ -56,7 +56,7 @@ def _interrupt(tmp_path: Path, wait_for: str, signals: tuple[str, ...], cache: P
     scene = tmp_path / "scene.yaml"
     scene.write_text(SCENE)
     out = tmp_path / "out.exr"
-    # JAX_LOG_COMPILES logs "Compiling jit(_sample_pass)" as the render pass's XLA compile starts.
+    # JAX_LOG_COMPILES logs "Compiling jit(_sample_pass_<key>)" as the render pass's XLA compile starts.
     env = dict(os.environ, JAXRT_CACHE_DIR=str(cache), JAX_LOG_COMPILES="1")
     cmd = [sys.executable, "-m", "jaxrt.cli", "render", str(scene), "--out", str(out)]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
@@ -99,7 +99,7 @@ def test_ctrl_c_twice_during_compilation_stops_after_the_first_pass(tmp_path):
     """Ctrl-C while XLA compiles the render pass (a cold cache) once gave a traceback
     from JAX's compiler or a segmentation fault; now the compile finishes, the
     first pass runs, and the render stops there: exit 130, the image written."""
-    code, err, out = _interrupt(tmp_path, "Compiling jit(_sample_pass)", ("SIGINT", "SIGINT"), tmp_path / "cold")
+    code, err, out = _interrupt(tmp_path, "Compiling jit(_sample_pass", ("SIGINT", "SIGINT"), tmp_path / "cold")
     assert code == 130, err
     assert "Traceback" not in err and "(interrupted)" in err, err
     image, meta = read_exr(out)
@@ -120,13 +120,13 @@ def test_a_signal_during_rendering_writes_the_samples_taken(tmp_path, warm_cache
 
 def test_a_signal_while_jax_is_imported_stops_before_any_samples(tmp_path):
     """`import jaxrt` no longer imports JAX, so the command line's handlers are in
-    place within a tenth of a second; SIGINT half a second in lands while JAX is
-    imported (about 3 s), where it once gave a KeyboardInterrupt traceback."""
+    place within a tenth of a second; SIGINT 0.3 s in lands while JAX is imported
+    (0.6-1 s), where it once gave a KeyboardInterrupt traceback."""
     (tmp_path / "scene.yaml").write_text(SCENE)
     proc = subprocess.Popen([sys.executable, "-m", "jaxrt.cli", "render", "scene.yaml", "--out", "out.exr"],
                             cwd=tmp_path, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        time.sleep(0.5)
+        time.sleep(0.3)
         proc.send_signal(signal.SIGINT)
         err = proc.communicate(timeout=120)[1]
     finally:

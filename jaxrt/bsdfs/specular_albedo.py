@@ -43,6 +43,7 @@ import numpy as np
 from jaxrt.bsdfs import distribution
 from jaxrt.vecmath import dot, reflect
 from jaxrt.bsdfs.fresnel import fresnel_dielectric
+from jaxrt.xla.table_cache import cached_tables
 
 __all__ = [
     "NODES",
@@ -145,8 +146,13 @@ def mitsuba_plastic_tables(
     **Returns:** ``(transmittance, internal_reflectance)``: (size,) ``T_spec(mu;
     eta)`` at :func:`table_cosines`, and ``2 mean(E_spec(mu; 1 / eta) mu)``.  Read-only.
     """
-    mu = table_cosines(size)
-    transmittance = specular_transmittance(mu, eta, alpha, dist, shadowing)
-    internal = float(2 * np.mean(specular_albedo(mu, 1 / eta, alpha, dist, shadowing) * mu))
+    def compute():
+        mu = table_cosines(size)
+        internal = 2 * np.mean(specular_albedo(mu, 1 / eta, alpha, dist, shadowing) * mu)
+        return {"transmittance": specular_transmittance(mu, eta, alpha, dist, shadowing), "internal": internal}
+
+    # Kept on disk: computing them is a JAX program of its own, seconds per load.
+    tables = cached_tables(("mitsuba_plastic_tables", float(eta), float(alpha), int(dist), int(shadowing), size), compute)
+    transmittance = np.array(tables["transmittance"], np.float64)
     transmittance.setflags(write=False)
-    return transmittance, internal
+    return transmittance, float(tables["internal"])

@@ -15,9 +15,11 @@ the executable).  Here the key is what determines the program before it is trace
   CPU's feature flags (an executable holds machine code for them).
 
 Only a program XLA compiled in this process is filed: one that XLA's persistent cache
-served cannot be serialised again (jaxlib's CPU executables then lack their kernels),
-so a scene whose XLA cache entry predates this cache is traced until its program is
-compiled afresh.
+served cannot be serialised again (jaxlib's CPU executables then lack their kernels).
+So a program is jitted under a name that holds its key's hash (:func:`tagged`): the
+name is part of XLA's cache key, and a new key of ours (after any change of jaxrt's
+code) is a miss there too and compiles afresh, once; XLA's cache keeps a copy of its
+own under that name.
 
 A function replaced at run time (monkeypatching) is *not* seen, which is why only the
 command line asks for this cache; the Python API traces every new process.  A file
@@ -99,6 +101,17 @@ def _xla_cache_hits() -> int:
     return _HITS[0]
 
 
+def tagged(fn: Callable, tag: str) -> Callable:
+    """`fn` under the name ``<its name>_<tag>`` (what jit names the program by)."""
+
+    @functools.wraps(fn)
+    def renamed(*args, **kwargs):
+        return fn(*args, **kwargs)
+
+    renamed.__name__ = renamed.__qualname__ = f"{fn.__name__}_{tag}"
+    return renamed
+
+
 def program_key(parts) -> str:
     """The text a program is filed under (hashed for its name, compared on load)."""
     import jax
@@ -122,7 +135,11 @@ def load_or_compile(directory: Path, parts, lower: Callable):
     - `directory`: the compilation-cache folder; programs go in its ``jaxrt-programs``.
     - `parts`: a repr-able description of everything static the program depends on,
       beyond jaxrt's code and the environment (which :func:`program_key` adds).
-    - `lower`: returns the ``jax.stages.Lowered`` program.
+    - `lower`: ``lower(tag)`` returns the ``jax.stages.Lowered`` program, jitted
+      under a name that contains the string `tag` (:func:`tagged`).  The name is
+      part of XLA's own cache key, so a program filed under a new key of ours is
+      compiled afresh rather than served by XLA's cache, whose executables cannot be
+      filed (see the module docstring).
 
     **Returns:** a ``jax.stages.Compiled``.
     """
@@ -130,7 +147,8 @@ def load_or_compile(directory: Path, parts, lower: Callable):
     from jax.experimental import serialize_executable
 
     key = program_key(parts)
-    path = Path(directory) / FOLDER / (hashlib.sha256(key.encode()).hexdigest() + ".pkl")
+    digest = hashlib.sha256(key.encode()).hexdigest()
+    path = Path(directory) / FOLDER / (digest + ".pkl")
     try:
         with open(path, "rb") as f:
             stored_key, device_ids, payload, in_tree, out_tree = pickle.load(f)
@@ -142,8 +160,9 @@ def load_or_compile(directory: Path, parts, lower: Callable):
         pass
     except Exception:  # noqa: BLE001  (an unreadable entry is compiled again and overwritten)
         pass
+    lowered = lower(digest[:16])
     hits = _xla_cache_hits()
-    compiled = lower().compile()
+    compiled = lowered.compile()
     if _xla_cache_hits() != hits:
         # Loaded from XLA's persistent cache: serialised again, such an executable
         # fails when run ("Function ... not found"; experiments/repro_reserialize.py),
