@@ -29,6 +29,7 @@ import math
 import os
 import pathlib
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -190,7 +191,7 @@ def main() -> None:
         print()
         for name, v in cached.items():
             filled = sorted(r["wall_s"] for r in v["runs"] if r["cache"] == "filled")
-            print(f"- {name}: cached runs fastest {filled[0]:.2f} s, median {filled[len(filled) // 2]:.2f} s; "
+            print(f"- {name}: cached runs fastest {filled[0]:.2f} s, median {statistics.median(filled):.2f} s; "
                   f"fresh interpreter `import jax` {v['imports']['jax']:.2f} s, "
                   f"`import jaxrt` {v['imports']['jaxrt']:.2f} s (fastest of 3).")  # fmt: skip
     OUT.mkdir(parents=True, exist_ok=True)

@@ -131,7 +131,7 @@ def jaxrt_worker(problem: dict) -> dict:
     cfg = load_fit_config(problem["config"])
     result = jaxrt.fit(cfg, progress=False, write=False)
     total = time.perf_counter() - t0
-    offset = total - result.seconds  # loading, the objective and the solver's init
+    offset = total - result.seconds  # loading the problem and building the objective
     by_key = {f.parameter.name: f.key for f in cfg.parameters}
     history = [{**h, "seconds": h["seconds"] + offset,
                 "parameters": {by_key[n]: v for n, v in h["parameters"].items()}} for h in result.history]

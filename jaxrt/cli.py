@@ -170,6 +170,9 @@ def _render(args, stop: _StopAfterPass) -> int:
         raise JaxrtInputError(
             f"unsupported output format {out.suffix!r} for {out}; use .exr or .png", key="--out"
         )
+    from jaxrt.xla.program_cache import read_source
+
+    read_source()  # before loading: the filed program's key is the code as it was here
     scene = jaxrt.load_scene(
         args.scene, spp=args.spp, width=args.width, height=args.height, overrides=dict(args.overrides)
     )

@@ -203,6 +203,7 @@ def test_console_script_renders_the_cornell_box(tmp_path):
             assert len(programs) == 1, sorted(p.name for p in cache.rglob("*"))
             filed = programs[0].stat().st_mtime_ns
         else:
+            assert "Compiling" in proc.stderr, proc.stderr[-2000:]  # JAX logs (the small programs)
             assert "_refill_pass" not in proc.stderr, proc.stderr[-2000:]  # neither traced nor compiled
             assert [p.stat().st_mtime_ns for p in programs] == [filed]  # read, not rewritten
     assert images[0].max() > 0

@@ -34,8 +34,8 @@ def test_a_filed_program_is_read_back_without_lowering(tmp_path):
     x = jnp.arange(5, dtype=jnp.float32)
     first, second = _Lowering(), _Lowering()
 
-    compiled = load_or_compile(tmp_path, ("affine", 5), first)
-    loaded = load_or_compile(tmp_path, ("affine", 5), second)
+    compiled = load_or_compile(tmp_path, ("affine", 5, str(tmp_path)), first)
+    loaded = load_or_compile(tmp_path, ("affine", 5, str(tmp_path)), second)
 
     assert (first.calls, second.calls) == (1, 0)
     assert len(list((tmp_path / program_cache.FOLDER).glob("*.pkl"))) == 1
@@ -44,23 +44,23 @@ def test_a_filed_program_is_read_back_without_lowering(tmp_path):
 
 
 def test_other_parts_are_another_program(tmp_path):
-    load_or_compile(tmp_path, ("affine", 5), _Lowering())
+    load_or_compile(tmp_path, ("affine", 5, str(tmp_path)), _Lowering())
     other = _Lowering()
 
-    load_or_compile(tmp_path, ("affine", 6), other)
+    load_or_compile(tmp_path, ("affine", 6, str(tmp_path)), other)
 
     assert other.calls == 1
     assert len(list((tmp_path / program_cache.FOLDER).glob("*.pkl"))) == 2
 
 
 def test_an_unreadable_entry_is_compiled_again_and_refiled(tmp_path):
-    load_or_compile(tmp_path, ("affine", 5), _Lowering())
+    load_or_compile(tmp_path, ("affine", 5, str(tmp_path)), _Lowering())
     (entry,) = (tmp_path / program_cache.FOLDER).glob("*.pkl")
     entry.write_bytes(entry.read_bytes()[:100])  # truncated, as by a full disk
     again, after = _Lowering(), _Lowering()
 
-    compiled = load_or_compile(tmp_path, ("affine", 5), again)
-    load_or_compile(tmp_path, ("affine", 5), after)
+    compiled = load_or_compile(tmp_path, ("affine", 5, str(tmp_path)), again)
+    load_or_compile(tmp_path, ("affine", 5, str(tmp_path)), after)
 
     assert (again.calls, after.calls) == (1, 0)
     np.testing.assert_array_equal(np.asarray(compiled(jnp.ones(5))), 3.0)
@@ -71,7 +71,7 @@ def test_an_unwritable_folder_still_gives_the_program(tmp_path):
     blocker.write_text("")  # a file where the folder should go
     lowering = _Lowering()
 
-    compiled = load_or_compile(blocker, ("affine", 5), lowering)
+    compiled = load_or_compile(blocker, ("affine", 5, str(tmp_path)), lowering)
 
     assert lowering.calls == 1
     np.testing.assert_array_equal(np.asarray(compiled(jnp.zeros(5))), 1.0)
@@ -93,6 +93,16 @@ def test_the_key_changes_with_what_the_program_depends_on(monkeypatch, change):
     change(monkeypatch)
 
     assert program_key(("affine", 5)) != before
+
+
+def test_the_key_changes_with_a_jax_setting():
+    before = program_key(("affine", 5))
+    saved = jax.config.jax_numpy_rank_promotion
+    jax.config.update("jax_numpy_rank_promotion", "warn")
+    try:
+        assert program_key(("affine", 5)) != before
+    finally:
+        jax.config.update("jax_numpy_rank_promotion", saved)
 
 
 def test_the_key_is_the_same_in_another_process():
@@ -133,9 +143,10 @@ def test_programs_are_filed_beside_xlas_persistent_cache_and_run(tmp_path):
     """jaxlib's CPU executables loaded from XLA's persistent cache fail when run after
     being serialised again (experiments/repro_reserialize.py).  So a program of ours is
     compiled under a name of its key, a miss for XLA's cache too: after jaxrt's code
-    changed (a new key, the same program) it is compiled and filed again, and a
-    process whose compile was nevertheless an XLA hit files nothing.  Every filed
-    program must run in a later process."""
+    changed (a new key, the same program) it is compiled and filed again; where XLA's
+    cache holds the name already (another programs folder, or an entry lost), it is
+    compiled under a fresh name and filed.  Every filed program must run in a later
+    process."""
     import subprocess
     import sys
 
@@ -152,12 +163,17 @@ def test_programs_are_filed_beside_xlas_persistent_cache_and_run(tmp_path):
     run(first)  # compiled: filed in first, and in XLA's cache under the tagged name
     run(first, "edited")  # jaxrt "changed": another key, compiled afresh and filed
     assert len(filed(first)) == 2
-    run(second)  # an XLA cache hit for this key (the first run's): nothing filed
-    assert not (second / program_cache.FOLDER).exists()
+    run(second)  # XLA's cache holds this key's name: compiled under a fresh one and filed
+    assert len(filed(second)) == 1
     run(first)  # both filed programs read back and run
     run(first, "edited")
     run(second)
     assert len(filed(first)) == 2
+    for entry in (first / program_cache.FOLDER).glob("*.pkl"):
+        entry.unlink()  # lost, while XLA's copies stay: compiled under a fresh name and filed again
+    run(first)
+    assert len(filed(first)) == 1
+    run(first)
 
 
 def test_tables_are_read_back_and_recomputed_when_unreadable_or_changed(tmp_path, monkeypatch):

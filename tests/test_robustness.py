@@ -120,13 +120,14 @@ def test_a_signal_during_rendering_writes_the_samples_taken(tmp_path, warm_cache
 
 def test_a_signal_while_jax_is_imported_stops_before_any_samples(tmp_path):
     """`import jaxrt` no longer imports JAX, so the command line's handlers are in
-    place within a tenth of a second; SIGINT 0.3 s in lands while JAX is imported
-    (0.6-1 s), where it once gave a KeyboardInterrupt traceback."""
+    place within a tenth of a second; SIGINT half a second in lands while JAX is
+    imported (0.6-1 s) or the scene loads, before any samples, where it once gave a
+    KeyboardInterrupt traceback."""
     (tmp_path / "scene.yaml").write_text(SCENE)
     proc = subprocess.Popen([sys.executable, "-m", "jaxrt.cli", "render", "scene.yaml", "--out", "out.exr"],
                             cwd=tmp_path, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
-        time.sleep(0.3)
+        time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
         err = proc.communicate(timeout=120)[1]
     finally:

@@ -44,12 +44,26 @@ FOLDER = "jaxrt-programs"
 
 @functools.cache
 def _source_digest() -> str:
+    """A hash of jaxrt's version and of every regular ``.py`` file of the package (an
+    unreadable one, such as an editor's lock link, counts by its name only)."""
+    from jaxrt._version import __version__
+
     package = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
+    h = hashlib.sha256(__version__.encode())
     for path in sorted(package.rglob("*.py")):
         h.update(str(path.relative_to(package)).encode())
-        h.update(path.read_bytes())
+        try:
+            if path.is_file():
+                h.update(path.read_bytes())
+        except OSError:
+            pass
     return h.hexdigest()
+
+
+def read_source() -> None:
+    """Hash jaxrt's source now (the command line does so before loading a scene), so
+    that an edit made while a scene loads cannot be filed under the new code's key."""
+    _source_digest()
 
 
 def _plain(value) -> bool:
@@ -71,13 +85,21 @@ def _constants() -> list:
 
 @functools.cache
 def _cpu_flags() -> str:
+    """The CPU's model and instruction-set features (x86 ``flags``, Arm ``Features``)."""
+    import platform
+
+    lines = ""
     try:
         with open("/proc/cpuinfo") as f:
-            return next((line for line in f if line.startswith("flags")), "")
+            seen = set()
+            for line in f:
+                field = line.split(":")[0].strip()
+                if field in ("flags", "Features", "model name", "CPU part") and field not in seen:
+                    seen.add(field)
+                    lines += line
     except OSError:
-        import platform
-
-        return platform.processor() or platform.machine()
+        pass
+    return f"{platform.machine()} {platform.processor()} {lines}"
 
 
 _HITS = [0]
@@ -118,10 +140,16 @@ def program_key(parts) -> str:
     import jaxlib
 
     devices = [(d.platform, d.device_kind) for d in jax.devices()]
+    # JAX settings that change what a trace produces.
+    settings = [
+        repr(getattr(jax.config, name, None))
+        for name in ("jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_rank_promotion",
+                     "jax_numpy_dtype_promotion", "jax_enable_checks", "jax_debug_nans", "jax_debug_infs")
+    ]  # fmt: skip
     return repr(
         (
             parts, _source_digest(), _constants(), jax.__version__, jaxlib.__version__,
-            os.environ.get("XLA_FLAGS", ""), bool(jax.config.jax_enable_x64), devices, _cpu_flags(),
+            os.environ.get("XLA_FLAGS", ""), settings, devices, _cpu_flags(),
         )
     )  # fmt: skip
 
@@ -143,10 +171,17 @@ def load_or_compile(directory: Path, parts, lower: Callable):
 
     **Returns:** a ``jax.stages.Compiled``.
     """
+    import threading
+
     import jax
     from jax.experimental import serialize_executable
 
-    key = program_key(parts)
+    try:
+        if "://" in str(jax.config.jax_compilation_cache_dir or ""):
+            raise ValueError("a remote cache: programs are filed only in a local folder")
+        key = program_key(parts)
+    except Exception:  # noqa: BLE001  (the cache never fails a render: compile as without it)
+        return lower("uncached").compile()
     digest = hashlib.sha256(key.encode()).hexdigest()
     path = Path(directory) / FOLDER / (digest + ".pkl")
     try:
@@ -160,21 +195,30 @@ def load_or_compile(directory: Path, parts, lower: Callable):
         pass
     except Exception:  # noqa: BLE001  (an unreadable entry is compiled again and overwritten)
         pass
-    lowered = lower(digest[:16])
-    hits = _xla_cache_hits()
-    compiled = lowered.compile()
-    if _xla_cache_hits() != hits:
-        # Loaded from XLA's persistent cache: serialised again, such an executable
-        # fails when run ("Function ... not found"; experiments/repro_reserialize.py),
-        # so only a program XLA compiled here is filed.
-        return compiled
+    compiled, fresh = _compile_fresh(lower(digest[:16]))
+    if not fresh:
+        # XLA's cache served this name (our entry was lost, or a process stopped between
+        # XLA's write and ours).  Such an executable cannot be filed: compile once more
+        # under a name XLA has not seen.
+        compiled, fresh = _compile_fresh(lower(digest[:12] + os.urandom(4).hex()))
+        if not fresh:
+            return compiled
     try:
         device_ids = [d.id for d in compiled.runtime_executable().local_devices()]
         entry = pickle.dumps((key, device_ids, *serialize_executable.serialize(compiled)))
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")
         tmp.write_bytes(entry)
         os.replace(tmp, path)
     except Exception:  # noqa: BLE001  (a program JAX cannot serialise, or a folder we cannot write)
         pass
     return compiled
+
+
+def _compile_fresh(lowered):
+    """``(compiled, whether XLA compiled it here)``: False when XLA's persistent cache
+    served it, whose executables fail when serialised again
+    (experiments/repro_reserialize.py)."""
+    hits = _xla_cache_hits()
+    compiled = lowered.compile()
+    return compiled, _xla_cache_hits() == hits

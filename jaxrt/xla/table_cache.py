@@ -7,13 +7,15 @@ code and the cached programs' loads), 5.5 s with it off.  Their results are a fe
 hundred bytes, so they are kept as ``.npz`` files under the compilation cache's
 folder, keyed as :func:`jaxrt.xla.program_cache.program_key` keys a program (the
 arguments, jaxrt's source, the versions, flags and CPU), and read back without
-running anything.  Off when the compilation cache is off.
+running anything.  Off when the compilation cache is off when the scene loads (the
+command line turns it on first; the Python API at the first render).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -31,13 +33,17 @@ def cached_tables(parts, compute: Callable[[], dict[str, np.ndarray]], directory
     from jaxrt.xla.program_cache import program_key
 
     directory = directory or jax.config.jax_compilation_cache_dir
-    if not directory:
+    if not directory or "://" in str(directory):  # off, or remote: computed here
         return compute()
-    key = program_key(("tables", parts))
+    try:
+        key = program_key(("tables", parts))
+    except Exception:  # noqa: BLE001  (the cache never fails a load)
+        return compute()
     path = Path(directory) / FOLDER / (hashlib.sha256(key.encode()).hexdigest() + ".npz")
+    check = hashlib.sha512(key.encode()).hexdigest()  # the key itself is some 15 kB
     try:
         with np.load(path, allow_pickle=False) as stored:
-            if str(stored["__key__"]) == key:
+            if str(stored["__key__"]) == check:
                 return {name: stored[name] for name in stored.files if name != "__key__"}
     except FileNotFoundError:
         pass
@@ -46,8 +52,8 @@ def cached_tables(parts, compute: Callable[[], dict[str, np.ndarray]], directory
     tables = compute()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
-        np.savez(tmp, __key__=np.array(key), **tables)
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}-{threading.get_ident()}.tmp.npz")
+        np.savez(tmp, __key__=np.array(check), **tables)
         os.replace(tmp, path)
     except OSError:
         pass
