@@ -203,7 +203,7 @@ def _experiment(args) -> int:
 
     log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr))
     try:
-        out = run_experiment(args.config, args.overrides, args.out, log=log)
+        out = run_experiment(args.config, args.overrides, args.out, log=log, program_cache=True)
     except KeyboardInterrupt:
         print("jaxrt: interrupted; finished renders are kept, run again with --out to resume", file=sys.stderr)
         return 130

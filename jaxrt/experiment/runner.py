@@ -123,19 +123,19 @@ def _prepare_folder(cfg: ExperimentConfig, out_dir) -> Path:
     return out
 
 
-def _render(scene, budget: Budget, seed: int):
+def _render(scene, budget: Budget, seed: int, program_cache: bool = False):
     """One render at `budget`; a time budget adds passes until its seconds are used
     (the pass in flight finishes, so it runs over by at most one pass)."""
 
     if budget.kind == "spp":
-        result = render(scene, int(budget.value), seed, progress=False)
+        result = render(scene, int(budget.value), seed, progress=False, program_cache=program_cache)
         if result.interrupted:
             raise KeyboardInterrupt
         return result
     # The budget runs on the render's own clock, so render_seconds >= budget (a clock
     # started before the call also counted the setup, and a fast pass could end the
     # render before render_seconds reached the budget).
-    result = render(scene, 1 << 30, seed, progress=False, seconds=float(budget.value))
+    result = render(scene, 1 << 30, seed, progress=False, seconds=float(budget.value), program_cache=program_cache)
     if result.interrupted:
         raise KeyboardInterrupt  # a real Ctrl-C: keep what was finished, stop the run
     return result
@@ -161,6 +161,7 @@ def run_experiment(
     out_dir: str | Path | None = None,
     *,
     log: Callable[[str], None] | None = None,
+    program_cache: bool = False,
 ) -> Path:
     """Run (or resume) an experiment and return its results folder.
 
@@ -171,6 +172,8 @@ def run_experiment(
     - `out_dir`: the results folder; default ``results/<name>-<timestamp>`` under the
       current directory.  An existing folder of the same config is resumed.
     - `log`: called with a one-line message after each render (None: silent).
+    - `program_cache`: keep the compiled passes on disk by jaxrt's own key, as
+      ``jaxrt.render(..., program_cache=True)`` does (the command line sets it).
 
     **Raises:** :class:`JaxrtInputError` for a bad config, before anything renders.
     Ctrl-C stops after the current render; everything finished is kept.
@@ -199,7 +202,7 @@ def run_experiment(
         write_exr(ref_file, reference, {"source": cfg.reference["file"]})
     else:
         ref = cfg.reference
-        result = render(scenes[ref["strategy"]], ref["spp"], ref["seed"], progress=False)
+        result = render(scenes[ref["strategy"]], ref["spp"], ref["seed"], progress=False, program_cache=program_cache)
         if result.interrupted:
             raise KeyboardInterrupt
         reference = result.image
@@ -219,10 +222,11 @@ def run_experiment(
                 compile_seconds = 0.0
                 if b.kind == "seconds" and s.name not in warmed:
                     # Compile before the clock starts, so a time budget is all rendering.
-                    compile_seconds = render(scenes[s.name], 1, 0, progress=False).compile_seconds
+                    warm = render(scenes[s.name], 1, 0, progress=False, program_cache=program_cache)
+                    compile_seconds = warm.compile_seconds
                 warmed.add(s.name)
                 seed = cfg.seed + rep
-                result = _render(scenes[s.name], b, seed)
+                result = _render(scenes[s.name], b, seed, program_cache)
                 name = image_name(s.name, b, rep)
                 write_exr(out / name, result.image, {**result.metadata(), "strategy": s.name},
                           extra_channels={"variance": result.variance})
