@@ -66,6 +66,33 @@ def test_an_unreadable_entry_is_compiled_again_and_refiled(tmp_path):
     np.testing.assert_array_equal(np.asarray(compiled(jnp.ones(5))), 3.0)
 
 
+def test_a_damaged_payload_never_reaches_xlas_deserialiser(tmp_path, monkeypatch):
+    """XLA's deserialiser may abort the process on damaged bytes, so the payload's
+    checksum is compared first and a damaged entry is compiled again."""
+    from jax.experimental import serialize_executable
+
+    parts = ("affine", 5, str(tmp_path))
+    load_or_compile(tmp_path, parts, _Lowering())
+    (entry,) = (tmp_path / program_cache.FOLDER).glob("*.pkl")
+    import pickle
+
+    data = bytearray(entry.read_bytes())
+    payload = next(x for x in pickle.loads(bytes(data)) if isinstance(x, bytes) and len(x) > 1000)
+    at = bytes(data).find(payload) + len(payload) // 2
+    data[at] ^= 0xFF  # one byte inside the executable: the pickle still loads
+    entry.write_bytes(bytes(data))
+    deserialised = []
+    real = serialize_executable.deserialize_and_load
+    monkeypatch.setattr(serialize_executable, "deserialize_and_load",
+                        lambda *a, **k: deserialised.append(1) or real(*a, **k))  # fmt: skip
+    again = _Lowering()
+
+    compiled = load_or_compile(tmp_path, parts, again)
+
+    assert again.calls == 1 and not deserialised
+    np.testing.assert_array_equal(np.asarray(compiled(jnp.ones(5))), 3.0)
+
+
 def test_an_unwritable_folder_still_gives_the_program(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")  # a file where the folder should go

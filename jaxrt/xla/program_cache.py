@@ -186,8 +186,9 @@ def load_or_compile(directory: Path, parts, lower: Callable):
     path = Path(directory) / FOLDER / (digest + ".pkl")
     try:
         with open(path, "rb") as f:
-            stored_key, device_ids, payload, in_tree, out_tree = pickle.load(f)
-        if stored_key == key:
+            stored_key, checksum, device_ids, payload, in_tree, out_tree = pickle.load(f)
+        # A damaged payload must not reach XLA's deserialiser, which may abort.
+        if stored_key == key and hashlib.sha256(payload).hexdigest() == checksum:
             by_id = {d.id: d for d in jax.devices()}
             devices = [by_id[i] for i in device_ids]
             return serialize_executable.deserialize_and_load(payload, in_tree, out_tree, execution_devices=devices)
@@ -205,7 +206,9 @@ def load_or_compile(directory: Path, parts, lower: Callable):
             return compiled
     try:
         device_ids = [d.id for d in compiled.runtime_executable().local_devices()]
-        entry = pickle.dumps((key, device_ids, *serialize_executable.serialize(compiled)))
+        payload, in_tree, out_tree = serialize_executable.serialize(compiled)
+        checksum = hashlib.sha256(payload).hexdigest()
+        entry = pickle.dumps((key, checksum, device_ids, payload, in_tree, out_tree))
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")
         tmp.write_bytes(entry)
