@@ -111,8 +111,14 @@ def _refill_pass(scene: Scene, spec: SceneSpec, slots: int, key, sample, n_sampl
     return total + film, total_sq + film_sq, counters
 
 
-_jitted_pass = jax.jit(_sample_pass, static_argnums=1, donate_argnums=(4, 5))
-_jitted_refill_pass = jax.jit(_refill_pass, static_argnums=(1, 2), donate_argnums=(6, 7))
+# How each pass is jitted (the spec, and the refill pass's slot count, are static; the
+# films are donated), for the module's own jits and the program cache's named ones.
+_PASS_JIT = {
+    _sample_pass: {"static_argnums": 1, "donate_argnums": (4, 5)},
+    _refill_pass: {"static_argnums": (1, 2), "donate_argnums": (6, 7)},
+}
+_jitted_pass = jax.jit(_sample_pass, **_PASS_JIT[_sample_pass])
+_jitted_refill_pass = jax.jit(_refill_pass, **_PASS_JIT[_refill_pass])
 
 
 def render_image(scene: Scene, spec: SceneSpec, key: jax.Array, spp: int) -> jax.Array:
@@ -199,19 +205,15 @@ def _compiled_pass(scene: Scene, spec: SceneSpec, args, program_cache: bool = Fa
     # (JAXRT_CACHE_DIR= turns it off; a cache the caller configured is kept).
     directory = enable_compile_cache()
     start = time.perf_counter()
+    fn, jitted, static = (
+        (_refill_pass, _jitted_refill_pass, (spec, slots)) if _uses_refill(spec) else (_sample_pass, _jitted_pass, (spec,))
+    )
     if program_cache and directory is not None:
-
-        def lower(tag: str):
-            if _uses_refill(spec):
-                jitted = jax.jit(tagged(_refill_pass, tag), static_argnums=(1, 2), donate_argnums=(6, 7))
-                return jitted.lower(scene, spec, slots, *args)
-            return jax.jit(tagged(_sample_pass, tag), static_argnums=1, donate_argnums=(4, 5)).lower(scene, spec, *args)
-
+        # Named by the program cache's key (see jaxrt.xla.program_cache.tagged).
+        lower = lambda tag: jax.jit(tagged(fn, tag), **_PASS_JIT[fn]).lower(scene, *static, *args)  # noqa: E731
         compiled = load_or_compile(directory, ("sample pass", *cache_key), lower)
-    elif _uses_refill(spec):
-        compiled = _jitted_refill_pass.lower(scene, spec, slots, *args).compile()
     else:
-        compiled = _jitted_pass.lower(scene, spec, *args).compile()
+        compiled = jitted.lower(scene, *static, *args).compile()
     _compiled[cache_key] = compiled
     return compiled, time.perf_counter() - start
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import functools
 import json
 import os
 import platform
@@ -123,19 +124,20 @@ def _prepare_folder(cfg: ExperimentConfig, out_dir) -> Path:
     return out
 
 
-def _render(scene, budget: Budget, seed: int, program_cache: bool = False):
-    """One render at `budget`; a time budget adds passes until its seconds are used
-    (the pass in flight finishes, so it runs over by at most one pass)."""
+def _render(draw, scene, budget: Budget, seed: int):
+    """One render at `budget` with `draw` (:func:`jaxrt.render` and the run's options);
+    a time budget adds passes until its seconds are used (the pass in flight
+    finishes, so it runs over by at most one pass)."""
 
     if budget.kind == "spp":
-        result = render(scene, int(budget.value), seed, progress=False, program_cache=program_cache)
+        result = draw(scene, int(budget.value), seed)
         if result.interrupted:
             raise KeyboardInterrupt
         return result
     # The budget runs on the render's own clock, so render_seconds >= budget (a clock
     # started before the call also counted the setup, and a fast pass could end the
     # render before render_seconds reached the budget).
-    result = render(scene, 1 << 30, seed, progress=False, seconds=float(budget.value), program_cache=program_cache)
+    result = draw(scene, 1 << 30, seed, seconds=float(budget.value))
     if result.interrupted:
         raise KeyboardInterrupt  # a real Ctrl-C: keep what was finished, stop the run
     return result
@@ -180,6 +182,7 @@ def run_experiment(
     """
 
     say = log or (lambda _msg: None)
+    draw = functools.partial(render, progress=False, program_cache=program_cache)
     cfg = load_config(config, overrides)
     scenes = {
         s.name: load_scene(cfg.scene, width=cfg.width, height=cfg.height, overrides=s.overrides())
@@ -202,7 +205,7 @@ def run_experiment(
         write_exr(ref_file, reference, {"source": cfg.reference["file"]})
     else:
         ref = cfg.reference
-        result = render(scenes[ref["strategy"]], ref["spp"], ref["seed"], progress=False, program_cache=program_cache)
+        result = draw(scenes[ref["strategy"]], ref["spp"], ref["seed"])
         if result.interrupted:
             raise KeyboardInterrupt
         reference = result.image
@@ -222,11 +225,10 @@ def run_experiment(
                 compile_seconds = 0.0
                 if b.kind == "seconds" and s.name not in warmed:
                     # Compile before the clock starts, so a time budget is all rendering.
-                    warm = render(scenes[s.name], 1, 0, progress=False, program_cache=program_cache)
-                    compile_seconds = warm.compile_seconds
+                    compile_seconds = draw(scenes[s.name], 1, 0).compile_seconds
                 warmed.add(s.name)
                 seed = cfg.seed + rep
-                result = _render(scenes[s.name], b, seed, program_cache)
+                result = _render(draw, scenes[s.name], b, seed)
                 name = image_name(s.name, b, rep)
                 write_exr(out / name, result.image, {**result.metadata(), "strategy": s.name},
                           extra_channels={"variance": result.variance})

@@ -31,8 +31,7 @@ def encode_srgb(linear) -> np.ndarray:
     """
     x = _float_array(linear)
     v = x.astype(np.float64)
-    with np.errstate(invalid="ignore"):  # the power's branch is discarded below 0
-        curve = 1.055 * np.power(np.maximum(v, _SRGB_LINEAR_END), 1.0 / 2.4) - 0.055
+    curve = 1.055 * np.power(np.maximum(v, _SRGB_LINEAR_END), 1.0 / 2.4) - 0.055  # used above the end only
     return np.where(v <= _SRGB_LINEAR_END, 12.92 * v, curve).astype(x.dtype)
 
 

@@ -11,8 +11,9 @@ the executable).  Here the key is what determines the program before it is trace
 - the bytes of every ``.py`` file of the jaxrt package, so any change of jaxrt's
   code is a miss, and the values of the package's module-level UPPER_CASE constants,
   so a constant set at run time (tests do) is a miss too;
-- jax and jaxlib versions, ``XLA_FLAGS``, ``jax_enable_x64``, the devices, and the
-  CPU's feature flags (an executable holds machine code for them).
+- jaxrt's version, the jax and jaxlib versions, ``XLA_FLAGS``, JAX's settings
+  that change a trace (x64, promotion, matmul precision, checks), the devices, and
+  the CPU's model and features (an executable holds machine code for them).
 
 Only a program XLA compiled in this process is filed: one that XLA's persistent cache
 served cannot be serialised again (jaxlib's CPU executables then lack their kernels).
@@ -134,6 +135,30 @@ def tagged(fn: Callable, tag: str) -> Callable:
     return renamed
 
 
+def entry_path(directory, folder: str, key: str, suffix: str) -> Path | None:
+    """Where the entry for `key` lives under a local cache `directory` (None for no
+    directory or a remote one, such as ``gs://``: entries are filed only locally)."""
+    import jax
+
+    if not directory or "://" in str(directory) or "://" in str(jax.config.jax_compilation_cache_dir or ""):
+        return None
+    return Path(directory) / folder / (hashlib.sha256(key.encode()).hexdigest() + suffix)
+
+
+def write_entry(path: Path, data: bytes) -> None:
+    """Write an entry atomically (a reader never sees half of one); a folder that
+    cannot be written leaves it unwritten."""
+    import threading
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
 def program_key(parts) -> str:
     """The text a program is filed under (hashed for its name, compared on load)."""
     import jax
@@ -171,19 +196,17 @@ def load_or_compile(directory: Path, parts, lower: Callable):
 
     **Returns:** a ``jax.stages.Compiled``.
     """
-    import threading
-
     import jax
     from jax.experimental import serialize_executable
 
     try:
-        if "://" in str(jax.config.jax_compilation_cache_dir or ""):
-            raise ValueError("a remote cache: programs are filed only in a local folder")
         key = program_key(parts)
+        path = entry_path(directory, FOLDER, key, ".pkl")
     except Exception:  # noqa: BLE001  (the cache never fails a render: compile as without it)
+        path = None
+    if path is None:
         return lower("uncached").compile()
-    digest = hashlib.sha256(key.encode()).hexdigest()
-    path = Path(directory) / FOLDER / (digest + ".pkl")
+    digest = path.stem
     try:
         with open(path, "rb") as f:
             stored_key, checksum, device_ids, payload, in_tree, out_tree = pickle.load(f)
@@ -208,12 +231,8 @@ def load_or_compile(directory: Path, parts, lower: Callable):
         device_ids = [d.id for d in compiled.runtime_executable().local_devices()]
         payload, in_tree, out_tree = serialize_executable.serialize(compiled)
         checksum = hashlib.sha256(payload).hexdigest()
-        entry = pickle.dumps((key, checksum, device_ids, payload, in_tree, out_tree))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}-{threading.get_ident()}.tmp")
-        tmp.write_bytes(entry)
-        os.replace(tmp, path)
-    except Exception:  # noqa: BLE001  (a program JAX cannot serialise, or a folder we cannot write)
+        write_entry(path, pickle.dumps((key, checksum, device_ids, payload, in_tree, out_tree)))
+    except Exception:  # noqa: BLE001  (a program JAX cannot serialise is not filed)
         pass
     return compiled
 

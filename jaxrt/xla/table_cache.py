@@ -14,10 +14,8 @@ command line turns it on first; the Python API at the first render).
 from __future__ import annotations
 
 import hashlib
-import os
-import threading
+import io
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
@@ -30,16 +28,15 @@ def cached_tables(parts, compute: Callable[[], dict[str, np.ndarray]], directory
     `directory` defaults to the compilation cache's (none: computed every time)."""
     import jax
 
-    from jaxrt.xla.program_cache import program_key
+    from jaxrt.xla.program_cache import entry_path, program_key, write_entry
 
-    directory = directory or jax.config.jax_compilation_cache_dir
-    if not directory or "://" in str(directory):  # off, or remote: computed here
-        return compute()
     try:
         key = program_key(("tables", parts))
+        path = entry_path(directory or jax.config.jax_compilation_cache_dir, FOLDER, key, ".npz")
     except Exception:  # noqa: BLE001  (the cache never fails a load)
+        path = None
+    if path is None:
         return compute()
-    path = Path(directory) / FOLDER / (hashlib.sha256(key.encode()).hexdigest() + ".npz")
     check = hashlib.sha512(key.encode()).hexdigest()  # the key itself is some 15 kB
     try:
         with np.load(path, allow_pickle=False) as stored:
@@ -50,11 +47,7 @@ def cached_tables(parts, compute: Callable[[], dict[str, np.ndarray]], directory
     except Exception:  # noqa: BLE001  (an unreadable entry is computed again and overwritten)
         pass
     tables = compute()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}-{threading.get_ident()}.tmp.npz")
-        np.savez(tmp, __key__=np.array(check), **tables)
-        os.replace(tmp, path)
-    except OSError:
-        pass
+    data = io.BytesIO()
+    np.savez(data, __key__=np.array(check), **tables)
+    write_entry(path, data.getvalue())
     return tables
