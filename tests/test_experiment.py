@@ -57,7 +57,8 @@ def _summary(folder: Path) -> list[dict]:
 def test_end_to_end_writes_every_file(tiny_run):
     for name in ("config.yaml", "meta.json", "measurements.csv", "measurements.json", "summary.csv",
                  "summary.md", "reference.exr", "relmse_vs_spp.png", "relmse_vs_time.png",
-                 "efficiency.png", "variance_maps.png"):
+                 "efficiency.png", "variance_maps.png", "variance_ratio_maps.png", "paired.csv",
+                 "relmse_vs_spp.pdf", "efficiency.pdf", "variance_maps.pdf"):
         assert (tiny_run / name).is_file() and (tiny_run / name).stat().st_size > 0, name
     rows = json.loads((tiny_run / "measurements.json").read_text())
     assert len(rows) == 3 * 3 * 4
@@ -77,6 +78,14 @@ def test_end_to_end_writes_every_file(tiny_run):
             assert np.isfinite(float(t[k])), (k, t)
     md = (tiny_run / "summary.md").read_text()
     assert "| strategy |" in md and "Budget 4" in md
+    # Every strategy but the baseline (the first) is compared with it at every budget.
+    with (tiny_run / "paired.csv").open() as f:
+        pairs = list(csv.DictReader(f))
+    assert {(p["strategy"], p["budget"]) for p in pairs} == {(s, b) for s in ("nee", "power") for b in ("1", "2", "4")}
+    assert all(p["baseline"] == "bsdf" and p["pairs"] == "4" for p in pairs)
+    # NEE's 70x lower error on the box's small light is far outside any interval.
+    assert {p["error_verdict"] for p in pairs if p["budget"] == "4"} == {"better"}
+    assert "Against `bsdf` (paired by repetition)" in md and "reference's own noise" in md
     # The program compiles once, for the reference; the summary reports that, not 0 s.
     compiled = float(read_exr(tiny_run / "reference.exr")[1]["compile_time_s"])
     assert compiled > 0 and f"Compile time: {compiled:.2f} s, once, for the reference render" in md

@@ -33,7 +33,7 @@ from jaxrt.limits import MAX_SEED
 #: Top-level keys of an experiment config.
 CONFIG_KEYS = (
     "name", "description", "scene", "film", "spp", "seconds", "repetitions", "seed",
-    "reference", "eps", "strategies", "target_relmse",
+    "reference", "eps", "strategies", "target_relmse", "baseline",
 )
 #: Keys of the path integrator that a strategy may set (docs/scene-format.md).
 STRATEGY_KEYS = (
@@ -82,6 +82,8 @@ class ExperimentConfig:
     - `reference`: ``{"spp": N, "seed": S, "strategy": name}`` or ``{"file": path}``.
     - `eps`: relMSE's denominator offset (radiance^2 units); `target_relmse` or None.
     - `strategies`: :class:`Strategy` list, sweeps expanded.
+    - `baseline`: the strategy every other one is compared with, paired by
+      repetition (default the first).
     - `resolved`: the config as a plain mapping, after overrides and sweeps, with
       absolute paths (written to the results folder as ``config.yaml``).
     """
@@ -99,6 +101,7 @@ class ExperimentConfig:
     target_relmse: float | None
     strategies: list
     resolved: dict
+    baseline: str = ""
 
 
 # --------------------------------------------------------------------------------------
@@ -271,6 +274,10 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
 
     _check_strategies(r, scene, width, height, pairs)
 
+    baseline = raw.get("baseline", names[0])
+    if baseline not in names:
+        raise r.error("baseline", f"expected one of the strategy names {', '.join(names)}, got {baseline!r}")
+
     ref = r.mapping(raw.get("reference", {"spp": 256}), "reference", ("spp", "seed", "strategy", "file"))
     if "file" in ref:
         if set(ref) != {"file"}:
@@ -301,11 +308,13 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
         "eps": eps,
         "strategies": [{"name": s.name, **s.integrator} for s in strategies],
         **({"target_relmse": target} if target is not None else {}),
+        # Only when given: folders of runs from before the key existed still resume.
+        **({"baseline": baseline} if "baseline" in raw else {}),
     }
     return ExperimentConfig(
         name=name, file=file, scene=scene, width=width, height=height, budgets=budgets,
         repetitions=repetitions, seed=seed, reference=reference, eps=eps, target_relmse=target,
-        strategies=strategies, resolved=resolved,
+        strategies=strategies, resolved=resolved, baseline=baseline,
     )
 
 

@@ -1,12 +1,18 @@
-"""Plots of an experiment's summary (matplotlib, Agg backend: files only, no display).
+"""Plots of an experiment's summary (matplotlib, Agg backend: files only, no display),
+each written as PNG and as PDF (vector, for a paper).
 
-- ``relmse_vs_spp.png``, ``relmse_vs_time.png``: log-log error curves, one line per
-  strategy with standard-error bars, and a dashed slope -1 line: the rate of any
+- ``relmse_vs_spp``, ``relmse_vs_time``: log-log error curves, one line per strategy
+  with a band of +- one standard error, and a dashed slope -1 line: the rate of any
   unbiased Monte Carlo estimator, so parallel curves differ only by a constant.
-- ``efficiency.png``: 1 / (relMSE x time) per strategy at the largest budget.
-- ``variance_maps.png``: per-pixel variance (second-moment estimate, mean of RGB) of
-  each strategy at the largest budget, side by side on one logarithmic colour scale.
-- ``efficiency_vs_p.png``: efficiency against the survival probability ``rr_p``, only
+- ``efficiency``: 1 / (relMSE x time) per strategy at the largest budget, on a log
+  scale (weak strategies stay readable) with standard-error bars.
+- ``variance_maps``: per-pixel variance (second-moment estimate, mean of RGB) of each
+  strategy at the largest budget, in a grid of at most four columns on one
+  logarithmic colour scale.
+- ``variance_ratio_maps``: per pixel, each strategy's variance over the baseline's at
+  the largest budget, on a logarithmic scale centred on 1 (blue: lower than the
+  baseline).
+- ``efficiency_vs_p``: efficiency against the survival probability ``rr_p``, only
   when the strategies differ in nothing but ``rr_p`` (a Russian-roulette sweep).
 """
 
@@ -45,7 +51,9 @@ def _error_plot(plt, cfg, table, x_key, xlabel, path: Path) -> None:
         ok = (x > 0) & (y > 0)
         if not ok.any():
             continue
-        ax.errorbar(x[ok], y[ok], yerr=np.minimum(e[ok], 0.999 * y[ok]), marker="o", capsize=3, label=s.name)
+        line = ax.plot(x[ok], y[ok], marker="o", label=s.name)[0]
+        ax.fill_between(x[ok], np.maximum(y[ok] - e[ok], 1e-3 * y[ok]), y[ok] + e[ok], color=line.get_color(),
+                        alpha=0.2, lw=0)
         anchor = anchor or (x[ok][0], y[ok][0], x[ok][-1])
     if anchor is not None:
         x0, y0, x1 = anchor
@@ -59,8 +67,19 @@ def _error_plot(plt, cfg, table, x_key, xlabel, path: Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    _save(plt, fig, path)
+
+
+def _save(plt, fig, path: Path) -> None:
+    """`path` as PNG and the same figure beside it as PDF."""
+    fig.savefig(path, dpi=150)
+    fig.savefig(path.with_suffix(".pdf"))
     plt.close(fig)
+
+
+def _grid(n: int, columns: int = 4) -> tuple[int, int]:
+    cols = max(1, min(n, columns))
+    return -(-max(n, 1) // cols), cols
 
 
 def _largest_budget_rows(cfg, table):
@@ -90,15 +109,20 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
     _error_plot(plt, cfg, table, "render_seconds", "render time (s)", written[1])
 
     rows, budget = _largest_budget_rows(cfg, table)
-    fig, ax = plt.subplots(figsize=(max(4, 1.2 * len(rows) + 2), 4))
-    ax.bar([t["strategy"] for t in rows], [t["efficiency"] for t in rows], color="tab:blue")
+    fig, ax = plt.subplots(figsize=(max(4, 0.9 * len(rows) + 2), 3.6))
+    eff = np.array([t["efficiency"] for t in rows], float)
+    err = np.array([t.get("efficiency_se", math.nan) for t in rows], float)
+    err = np.where(np.isfinite(err), np.minimum(err, 0.999 * eff), 0.0)
+    ax.bar([t["strategy"] for t in rows], eff, yerr=err, capsize=3, color="tab:blue")
+    if np.any(eff > 0):
+        ax.set_yscale("log")
     ax.set_ylabel("efficiency 1 / (relMSE x time)  (1/s)")
     ax.set_title(f"{cfg.name}: budget {budget.label}")
     ax.tick_params(axis="x", rotation=30)
+    ax.grid(True, axis="y", which="both", alpha=0.3)
     fig.tight_layout()
     written.append(out / "efficiency.png")
-    fig.savefig(written[-1], dpi=100)
-    plt.close(fig)
+    _save(plt, fig, written[-1])
 
     from matplotlib.colors import LogNorm
 
@@ -110,18 +134,25 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
     positive = positive[np.isfinite(positive)]
     vmin, vmax = (np.percentile(positive, 1), positive.max()) if positive.size else (1e-6, 1.0)
     vmax = max(vmax, vmin * 10)
-    fig, axes = plt.subplots(1, max(len(grey), 1), figsize=(3 * max(len(grey), 1) + 1, 3.4), squeeze=False)
-    image = None
-    for ax, (name, g) in zip(axes[0], grey):
-        image = ax.imshow(np.clip(g, vmin, None), norm=LogNorm(vmin=vmin, vmax=vmax), cmap="inferno")
-        ax.set_title(name, fontsize="small")
-        ax.axis("off")
-    if image is not None:
-        fig.colorbar(image, ax=list(axes[0]), label="variance of the pixel mean (radiance^2)")
-    fig.suptitle(f"{cfg.name}: per-pixel variance at {budget.label}")
     written.append(out / "variance_maps.png")
-    fig.savefig(written[-1], dpi=100)
-    plt.close(fig)
+    _map_grid(plt, grey, LogNorm(vmin=vmin, vmax=vmax), "inferno", "variance of the pixel mean (radiance^2)",
+              f"{cfg.name}: per-pixel variance at {budget.label}", written[-1], floor=vmin)
+
+    base = dict(grey).get(cfg.baseline)
+    if base is not None and len(grey) > 1:
+        ratios = []
+        for name, g in grey:
+            if name == cfg.baseline:
+                continue
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratios.append((f"{name} / {cfg.baseline}", np.where((base > 0) & (g > 0), g / base, np.nan)))
+        finite = np.concatenate([r[np.isfinite(r)].ravel() for _, r in ratios] or [np.array([1.0])])
+        span = float(np.percentile(np.abs(np.log10(finite)), 99)) if finite.size else 1.0
+        span = max(span, 0.1)
+        written.append(out / "variance_ratio_maps.png")
+        _map_grid(plt, ratios, LogNorm(vmin=10**-span, vmax=10**span), "coolwarm",
+                  "variance ratio to the baseline", f"{cfg.name}: variance against {cfg.baseline} at {budget.label}",
+                  written[-1])
 
     sweep = rr_sweep(cfg)
     if sweep is not None:
@@ -130,7 +161,7 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
             by_name = {t["strategy"]: t for t in table if t["budget_kind"] == b.kind and float(t["budget"]) == float(b.value)}
             pts = [(p, by_name[n]["efficiency"]) for p, n in sweep if n in by_name]
             if pts:
-                line = ax.plot(*zip(*pts), marker="o", label=f"fixed p, budget {b.label}")[0]
+                ax.plot(*zip(*pts), marker="o", label=f"fixed p, budget {b.label}")
             # The other strategies (other RR policies) as levels to compare with.
             if b == cfg.budgets[-1]:
                 swept = {n for _, n in sweep}
@@ -144,6 +175,24 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
         ax.legend(fontsize="small")
         fig.tight_layout()
         written.append(out / "efficiency_vs_p.png")
-        fig.savefig(written[-1], dpi=100)
-        plt.close(fig)
+        _save(plt, fig, written[-1])
     return written
+
+
+def _map_grid(plt, panels, norm, cmap: str, label: str, title: str, path: Path, floor: float | None = None) -> None:
+    """Images in a compact grid of at most four columns sharing one colour scale."""
+    rows, cols = _grid(len(panels))
+    h, w = panels[0][1].shape if panels else (1, 1)
+    size = 2.6
+    fig, axes = plt.subplots(rows, cols, figsize=(size * cols + 1.2, size * rows * h / w + 0.6), squeeze=False,
+                             layout="constrained")
+    image = None
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, (name, g) in zip(axes.ravel(), panels):
+        image = ax.imshow(g if floor is None else np.clip(g, floor, None), norm=norm, cmap=cmap)
+        ax.set_title(name, fontsize="small")
+    if image is not None:
+        fig.colorbar(image, ax=axes.ravel().tolist(), label=label, shrink=0.9)
+    fig.suptitle(title, fontsize="medium")
+    _save(plt, fig, path)

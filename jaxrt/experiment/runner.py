@@ -37,7 +37,8 @@ from jaxrt.progressive import render
 #: Columns of measurements.csv, one row per render.
 MEASUREMENT_FIELDS = (
     "strategy", "budget_kind", "budget", "repetition", "seed", "spp", "render_seconds",
-    "compile_seconds", "rays_traced", "rr_terminated", "mse", "relmse", "mean_difference", "image",
+    "compile_seconds", "rays_traced", "rr_terminated", "path_vertices", "mse", "relmse", "mean_difference",
+    "image",
 )
 
 
@@ -239,6 +240,7 @@ def run_experiment(
                     "render_seconds": result.render_seconds,
                     "compile_seconds": result.compile_seconds + compile_seconds,
                     "rays_traced": result.rays_traced, "rr_terminated": result.rr_terminated,
+                    "path_vertices": int(result.counters.get("vertices", 0)),
                     "mse": metrics.mse(result.image, reference),
                     "relmse": metrics.relmse(result.image, reference, cfg.eps),
                     "mean_difference": metrics.mean_difference(result.image, reference),
