@@ -2,7 +2,9 @@
 name: rr-survival
 description: >
   The Cornell box with paths up to 32 segments: roulette off, a fixed survival
-  probability p swept from 0.1 to 0.9, the lecture's albedo and throughput rules,
+  probability p swept from 0.1 to 0.9, the lecture's albedo rule and its "better"
+  rule both on the path's throughput and, as the slide writes it, on the last
+  vertex's max albedo,
   pbrt-v4's and Mitsuba 3's rules, all from depth 3.  Every policy must stay
   unbiased (bias intervals cover 0); efficiency = 1 / (relMSE x time) says which
   pays (efficiency_vs_p.png for the sweep).
@@ -18,6 +20,7 @@ strategies:
   - {name: fixed, rr: fixed, rr_p: 0.5, rr_depth: 3, max_depth: 32}
   - {name: albedo, rr: albedo, rr_depth: 3, max_depth: 32}
   - {name: throughput, rr: throughput, rr_depth: 3, max_depth: 32}
+  - {name: max_albedo, rr: max_albedo, rr_depth: 3, max_depth: 32}
   - {name: pbrt, rr: pbrt, rr_depth: 3, max_depth: 32}
   - {name: mitsuba, rr: mitsuba, rr_depth: 3, max_depth: 32}
 target_relmse: 0.05

@@ -23,8 +23,8 @@ INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 # Estimator strategies (jaxrt.integrators.strategies documents each).
 MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
-RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba")
+RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba", "max_albedo")
 # Light selection for next event estimation (jaxrt.lights.selection).
 SELECTION_MODES = ("power", "uniform", "uniform_emitter")
 # How next event estimation samples the environment (jaxrt.lights.environment).
-ENV_SAMPLING_MODES = ("auto", "importance", "tessellated", "uniform")
+ENV_SAMPLING_MODES = ("auto", "importance", "compensated", "tessellated", "uniform")

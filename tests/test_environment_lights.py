@@ -79,11 +79,13 @@ def test_diffuse_plane_under_a_uniform_map_renders_albedo_times_radiance(uniform
         assert np.all(np.abs(mean - expected) <= 4.5 * se + 2e-3 * expected), (env_sampling, mis, mean, se)
 
 
-@pytest.mark.parametrize("env_sampling", ["importance", "tessellated"])
+@pytest.mark.parametrize("env_sampling", ["importance", "compensated", "tessellated"])
 def test_techniques_agree_in_mean_on_a_real_map(env_sampling):
     """The studio map (peak ~86, no tiny sun) under a glossy and a diffuse surface:
     BSDF sampling alone uses no environment density at all, so it checks NEE's
-    samplers and both MIS weights independently."""
+    samplers and both MIS weights independently.  With MIS compensation the NEE
+    density is 0 over most of the map, so "nee" there relies on the BSDF samples'
+    weight of 1 where NEE cannot reach: a missing weight would darken it."""
     scene = _plane_scene({"type": "envmap", "file": str(STUDIO), "transform": [{"rotate": {"axis": [0, 1, 0], "angle": 40}}]},
                          spp=64, size=16)
     scene = _with_glossy_sphere(scene)
@@ -117,6 +119,36 @@ def test_skybox_depends_on_the_direction_alone():
     b = jaxrt.render(jaxrt.load_scene(scene([5, -2, 7])), seed=3, progress=False)
     np.testing.assert_allclose(a.image, b.image, rtol=1e-5, atol=1e-6)
     assert a.image.max() > 0.05
+
+
+def test_compensation_changes_only_the_sampling_table():
+    """Compensated and plain importance sampling run one program (an experiment
+    comparing them compiles once), and compensation concentrates the table."""
+    plain = jaxrt.load_scene(_plane_scene({"type": "envmap", "file": str(STUDIO)}, env_sampling="importance"))
+    comp = jaxrt.load_scene(_plane_scene({"type": "envmap", "file": str(STUDIO)}, env_sampling="compensated"))
+    assert comp.spec == plain.spec
+    assert lower_pass(comp).as_text() == lower_pass(plain).as_text()
+    zero = lambda s: float(np.mean(np.asarray(s.scene.emitters.envmap.dist.values) == 0))  # noqa: E731
+    assert zero(plain) == 0 and zero(comp) > 0.3
+
+
+def test_compensation_input_is_checked():
+    emitter = {"type": "envmap", "file": str(STUDIO)}
+    scene = _plane_scene(emitter, env_sampling="importance")
+    scene["integrator"]["env_compensation"] = 0.5
+    with pytest.raises(SceneError, match="integrator.env_compensation: applies only with env_sampling: compensated"):
+        jaxrt.load_scene(scene)
+    scene["integrator"].update(env_sampling="compensated", env_compensation=0)
+    with pytest.raises(SceneError, match="integrator.env_compensation"):
+        jaxrt.load_scene(scene)
+    with pytest.raises(SceneError, match="compensated needs an envmap"):
+        jaxrt.load_scene(_plane_scene({"type": "constant", "radiance": 1}, env_sampling="compensated"))
+
+
+def test_compensating_a_constant_map_is_refused(uniform_map):
+    scene = _plane_scene({"type": "envmap", "file": str(uniform_map)}, env_sampling="compensated")
+    with pytest.raises(SceneError, match=r"integrator.env_compensation: .*nothing to sample.*lower env_compensation"):
+        jaxrt.load_scene(scene)
 
 
 def test_programs_hold_only_their_environment():

@@ -33,6 +33,7 @@ from jaxrt.lights.envmap import (
     environment_map,
     load_environment_map,
     sample_env,
+    sampling_knots,
     uv_to_direction,
 )
 from jaxrt.lights.tessellated_sky import tessellate_sky
@@ -43,7 +44,7 @@ DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenes", 
 HILLY = os.path.join(DATA, "env", "hilly_terrain_01_1k.hdr")
 HUMUS = os.path.join(DATA, "cubemap")
 # chi-square tests in this module, for the Sidak correction.
-CHI2_TEST_COUNT = 4
+CHI2_TEST_COUNT = 5
 
 sample_env_jit = jax.jit(sample_env)
 env_pdf_jit = jax.jit(env_pdf)
@@ -184,6 +185,36 @@ def test_env_chi2_hilly_downsampled(hilly_full):
     p2, total2, _, _ = _exact_env_chi2(env2, 200_000, 9)
     assert p2 > sidak_significance(0.01, CHI2_TEST_COUNT), p2
     assert abs(pdf_integral(lambda x: env_pdf_jit(env2, x), "sphere", res=(128, 64), ires=8) - 1) < 2e-2
+
+
+def test_env_compensated_chi2_hilly_downsampled(hilly_full):
+    # MIS compensation leaves most of the map at density 0: a sample there would make
+    # the statistic infinite, and the knot patches' exact masses test the rest.
+    img = _downsample(np.asarray(hilly_full.image), 8)
+    env = environment_map(img, compensation=1.0)
+    p_value, total, _, pdf = _exact_env_chi2(env, 400_000, 15)
+    assert p_value > sidak_significance(0.01, CHI2_TEST_COUNT), p_value
+    assert abs(total - 1) < 1e-4
+    assert np.all(pdf > 0)
+    knots = np.asarray(env.dist.values)
+    assert 0.2 < np.mean(knots == 0) < 0.99  # compensation did remove part of the map
+
+
+def test_env_compensation_subtracts_the_mean_luminance_over_the_sphere():
+    img = _smooth_map(16, 32).astype(np.float32)
+    plain, row_y = sampling_knots(img)
+    for c in (0.5, 1.0, 2.0):
+        values, rows = sampling_knots(img, compensation=c)
+        np.testing.assert_array_equal(rows, row_y)
+        # The knots' luminance (the Mitsuba layout: rows at v = j / (H - 1), the last
+        # column repeating the first) and its sin(theta)-weighted mean, by hand.
+        lum = np.concatenate([img, img[:, :1]], axis=1).astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722])
+        sin_theta = np.sin(math.pi * np.linspace(0, 1, 16))
+        mean = np.sum(lum[:, :-1] * sin_theta[:, None]) / (32 * sin_theta.sum())
+        np.testing.assert_allclose(values, np.maximum(lum - c * mean, 0) * sin_theta[:, None], rtol=1e-6, atol=1e-9)
+        assert np.all((values > 0) <= (plain > 0))
+    with pytest.raises(ValueError, match="nowhere brighter"):
+        sampling_knots(np.full((8, 16, 3), 0.5, np.float32), compensation=1.0)
 
 
 def test_env_sample_pdf_equals_env_pdf():

@@ -298,3 +298,12 @@ def test_time_to_target_extrapolates_only_outside_the_measured_range():
     assert metrics.time_to_target(seconds, relmse, 0.05) is None
     assert metrics.time_to_target_extrapolated(seconds, relmse, 0.05) == pytest.approx(8.0)
     assert metrics.time_to_target_extrapolated(seconds, relmse, 0.8) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    "name", sorted(p.name for p in (Path(__file__).resolve().parent.parent / "configs").glob("*.yaml")
+                   if not p.name.startswith("fit-"))
+)
+def test_bundled_experiment_configs_load(name):
+    cfg = load_config(Path(__file__).resolve().parent.parent / "configs" / name)
+    assert cfg.strategies and cfg.baseline in {s.name for s in cfg.strategies}

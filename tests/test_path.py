@@ -170,6 +170,20 @@ def test_albedo_roulette_survives_with_the_albedo(albedo):
     assert abs(mean - 1 / (1 - q)) <= Z * se, (albedo, mean, 1 / (1 - q), se)
 
 
+def test_max_albedo_roulette_survives_with_the_largest_channel():
+    """The lecture's "better" rule on the vertex: q = clip(max(r, g, b), 0, 1).  Walls
+    of albedo (0.6, 0.3, 0.15) give q = 0.6, a mean of 2.5 vertices per path; the
+    mean-albedo rule would give q = 0.35 (1.54 vertices), and the throughput rule,
+    whose q falls along the path, fewer still."""
+    albedo = [0.6, 0.3, 0.15]
+    r = jaxrt.render(jaxrt.load_scene(_enclosure(albedo, 1.0, "power", "max_albedo")), seed=4, progress=False)
+    paths = r.image.shape[0] * r.image.shape[1] * 16
+    q = 0.6
+    mean = r.counters["vertices"] / paths
+    se = np.sqrt(q) / (1 - q) / np.sqrt(paths)
+    assert abs(mean - 1 / (1 - q)) <= Z * se, (mean, 1 / (1 - q), se)
+
+
 def test_double_counting_is_detected(monkeypatch):
     """If both techniques kept weight 1 (NEE and BSDF sampling both counting light
     paths), the enclosure's mean would be far above Le / (1 - a): the analytic test

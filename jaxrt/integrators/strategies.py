@@ -35,7 +35,13 @@ added (a terminated path keeps it), at vertices whose path has at least
 - ``throughput``: the lecture's "better" rule, ``clamp(max(r, g, b) of the throughput, 0, 1)``;
 - ``pbrt``: pbrt-v4's, ``min(1, max(throughput * eta_scale))`` (pbrt terminates with
   probability ``1 - max(...)`` when that maximum is below 1);
-- ``mitsuba``: Mitsuba 3's, ``min(max(throughput) * eta_scale, 0.95)``.
+- ``mitsuba``: Mitsuba 3's, ``min(max(throughput) * eta_scale, 0.95)``;
+- ``max_albedo``: the lecture's "better" rule as its slide writes it,
+  ``clamp(max(r, g, b) of the vertex albedo, 0, 1)``: the colour of the last vertex,
+  not of the path.  It is 0 only where the albedo is black, where the BSDF (whose
+  normal-incidence reflectance the albedo is) sends nothing onwards, so it stays
+  unbiased; a glass vertex's albedo is its reflectance alone (about 0.04), which
+  kills most paths through glass and weights the survivors 25-fold.
 
 ``eta_scale`` is the product of the squared relative IORs of the refractions so far,
 which cancels the radiance scaling a refraction puts in the throughput.
@@ -119,15 +125,14 @@ def survival_probability(
     albedo of the vertex, `eta_scale` (n,).  Detached: RR decisions carry no
     gradient.
 
-    Only the ``albedo`` policy reads the albedo, and the policy is a run-time code,
+    Only the ``albedo`` and ``max_albedo`` policies read the albedo, and the policy is a run-time code,
     so `albedo` is called under a conditional on it: the other policies skip its
     work (every material kind's albedo with its texture lookups, on every lane: 8.6 %
     of the kernel time of a thinlens vertex when it was always computed).
     """
     throughput = jax.lax.stop_gradient(throughput)
-    albedo = jax.lax.stop_gradient(
-        jax.lax.cond(mode == RR_MODES.index("albedo"), albedo, lambda: jnp.zeros_like(throughput))
-    )
+    reads_albedo = (mode == RR_MODES.index("albedo")) | (mode == RR_MODES.index("max_albedo"))
+    albedo = jax.lax.stop_gradient(jax.lax.cond(reads_albedo, albedo, lambda: jnp.zeros_like(throughput)))
     t_max = component_max(throughput)
     by_mode = jnp.stack(
         [
@@ -137,6 +142,7 @@ def survival_probability(
             jnp.clip(t_max, 0.0, 1.0),
             jnp.minimum(1.0, t_max * eta_scale),
             jnp.minimum(t_max * eta_scale, 0.95),
+            jnp.clip(component_max(albedo), 0.0, 1.0),
         ]
     )
     return jnp.take(by_mode, mode, axis=0)

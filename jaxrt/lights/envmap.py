@@ -140,11 +140,24 @@ class EnvironmentMap:
 
 
 def sampling_knots(
-    image: ArrayLike, scale: ArrayLike = 1.0, convention: str = "mitsuba"
+    image: ArrayLike, scale: ArrayLike = 1.0, convention: str = "mitsuba", compensation: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Host-side knots of the NEE density: ``(values, row_y)``, an (R, W + 1) array of
     ``luminance * sin(theta)`` (floored, see :data:`PDF_FLOOR`) and its (R,) knot
     heights in v.
+
+    With `compensation` c > 0 the knots are MIS-compensated (Karlík et al. 2019,
+    "MIS compensation: optimizing sampling techniques in multiple importance
+    sampling"): ``max(luminance - c * mean, 0) * sin(theta)``, where `mean` is the
+    knots' luminance averaged over the sphere (weighted by sin(theta)).  BSDF
+    sampling, which MIS combines with this density, already covers the map's
+    low-frequency part; giving NEE only what rises above the mean spends its samples
+    on the bright regions.  No floor is applied: where the density is 0 an
+    escaping BSDF sample's MIS weight is 1 (the other technique cannot produce it),
+    so the estimator stays unbiased wherever BSDF sampling reaches, which is every
+    direction a non-delta BSDF scatters into.  c = 1 is the paper's choice.
+    Raises ``ValueError`` when nothing is left (a map no brighter than c times its
+    mean anywhere: a constant map, for one).
 
     The knots are the texels where :func:`_bilinear` places them.  Columns: texel i
     sits at ``u = (i + 1/2) / W``, so knot column c is texel ``c mod W`` at
@@ -165,6 +178,21 @@ def sampling_knots(
     texels = img[rows][:, np.arange(w + 1) % w]  # (R, W + 1, 3)
     lum = np.maximum(texels @ np.asarray(REC709_LUMINANCE, np.float64), 0.0)
     sin_theta = np.sin(math.pi * row_y)
+    if compensation > 0:
+        # The last knot column repeats the first (the wrap): leave it out of the mean.
+        weights = np.broadcast_to(sin_theta[:, None], lum[:, :-1].shape)
+        delta = compensation * float(np.average(lum[:, :-1], weights=weights)) if weights.sum() > 0 else 0.0
+        excess = lum - delta
+        # A float32 map's texels carry ~1e-7 relative rounding: within that of the
+        # constant is at it (else a constant map would keep a rounding-noise table).
+        excess = np.where(excess > 1e-6 * delta, excess, 0.0)
+        values = excess * sin_theta[:, None]
+        if not np.any(values > 0):
+            raise ValueError(
+                f"MIS compensation by {compensation:g} x the mean luminance leaves nothing to sample: the map is "
+                "nowhere brighter than that"
+            )
+        return values, row_y
     values = lum * sin_theta[:, None]
     mean = values.mean()
     if mean > 0:
@@ -181,6 +209,7 @@ def environment_map(
     convention: str = "mitsuba",
     to_world: ArrayLike | None = None,
     scale: ArrayLike = 1.0,
+    compensation: float = 0.0,
 ) -> EnvironmentMap:
     """Build an :class:`EnvironmentMap` from a linear RGB (H, W, 3) image (host side).
 
@@ -190,6 +219,9 @@ def environment_map(
     - `convention`: ``"mitsuba"`` or ``"lecture"`` (see the module docstring).
     - `to_world`: (3, 3) rotation, world <- map frame; identity by default.
     - `scale`: scalar or RGB factor on the radiance.
+    - `compensation`: MIS compensation of the NEE density, as a multiple of the
+      map's mean luminance (0: none; see :func:`sampling_knots`).  Only the sampling
+      table changes, not its shape, so a compensated map runs the same program.
     """
     _check_convention(convention)
     img = np.asarray(image, np.float32)
@@ -205,7 +237,7 @@ def environment_map(
         image=to_device(img),
         to_world=to_device(rot, jnp.float32),
         scale=to_device(scale3),
-        dist=build_bilinear_2d(*sampling_knots(img, scale3, convention)),
+        dist=build_bilinear_2d(*sampling_knots(img, scale3, convention, compensation)),
         convention=convention,
     )
 

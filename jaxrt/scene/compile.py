@@ -226,16 +226,26 @@ def environment_strategy(desc: SceneDescription) -> str | None:
     mode = desc.integrator.params.get("env_sampling", "auto")
     if mode == "auto":
         return {"envmap": "importance", "skybox": "tessellated", "constant": "uniform"}[kinds[0]]
-    if mode == "importance" and kinds[0] != "envmap":
+    if mode in ("importance", "compensated") and kinds[0] != "envmap":
         raise SceneError(
-            f"env_sampling: importance needs an envmap emitter (this scene's environment is a {kinds[0]}); "
+            f"env_sampling: {mode} needs an envmap emitter (this scene's environment is a {kinds[0]}); "
             "use tessellated or uniform",
             file=desc.file or None,
             key="integrator.env_sampling",
         )
+    if mode == "compensated":
+        return "importance"  # the same sampler and program; only its table differs (environment_compensation)
     if mode == "tessellated" and kinds[0] == "constant":
         return "uniform"  # a constant sky is uniform: its tessellation would be too
     return mode
+
+
+def environment_compensation(desc: SceneDescription) -> float:
+    """The MIS compensation of the environment map's NEE density, as a multiple of
+    its mean luminance (0 unless ``env_sampling: compensated``;
+    :func:`jaxrt.lights.envmap.sampling_knots`)."""
+    params = desc.integrator.params
+    return float(params.get("env_compensation", 1.0)) if params.get("env_sampling") == "compensated" else 0.0
 
 
 def _index_of(mesh, meshes) -> int:
@@ -330,7 +340,16 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         )
     if by_kind["envmap"]:
         e = by_kind["envmap"][0].params
-        fields["envmap"] = environment_map(e["image"], convention=e["convention"], to_world=e["to_world"], scale=e["scale"])
+        try:
+            fields["envmap"] = environment_map(
+                e["image"], convention=e["convention"], to_world=e["to_world"], scale=e["scale"],
+                compensation=environment_compensation(desc),
+            )
+        except ValueError as err:
+            if not environment_compensation(desc):
+                raise
+            raise SceneError(f"{err}; lower env_compensation or use env_sampling: importance",
+                             file=desc.file or None, key="integrator.env_compensation") from None
     if by_kind["skybox"]:
         e = by_kind["skybox"][0].params
         fields["skybox"] = cube_map(e["faces"], scale=e["scale"])

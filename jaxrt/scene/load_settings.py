@@ -117,7 +117,10 @@ def parse_film(ctx: _Ctx, v: Any) -> FilmDesc:
 #: The keys each integrator type takes.
 INTEGRATOR_KEYS = {
     "ao": ("type", "distance"),
-    "path": ("type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling"),
+    "path": (
+        "type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling",
+        "env_compensation",
+    ),
     "normals": ("type",),
 }
 
@@ -140,6 +143,12 @@ def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
         return IntegratorDesc("ao", {"distance": distance})
     if kind == "path":
         v = _mapping(ctx, v, "integrator", INTEGRATOR_KEYS["path"], hint=hint)
+        env_sampling = _choice(ctx, v.get("env_sampling", "auto"), "integrator.env_sampling", ENV_SAMPLING_MODES)
+        if "env_compensation" in v and env_sampling != "compensated":
+            raise ctx.error(
+                "integrator.env_compensation",
+                f"applies only with env_sampling: compensated (this integrator's is {env_sampling})",
+            )
         return IntegratorDesc(
             "path",
             {
@@ -152,8 +161,10 @@ def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
                 "light_selection": _choice(
                     ctx, v.get("light_selection", "power"), "integrator.light_selection", SELECTION_MODES
                 ),
-                "env_sampling": _choice(
-                    ctx, v.get("env_sampling", "auto"), "integrator.env_sampling", ENV_SAMPLING_MODES
+                "env_sampling": env_sampling,
+                # The constant MIS compensation subtracts, in units of the map's mean luminance.
+                "env_compensation": _number(
+                    ctx, v.get("env_compensation", 1.0), "integrator.env_compensation", lo=0.0, lo_open=True
                 ),
             },
         )
