@@ -1,11 +1,12 @@
-# Veach's MIS scene: six weightings of BSDF sampling and light sampling.
+# Veach's MIS scene: seven weightings of BSDF sampling and light sampling.
 name: mis-veach
 description: >
   Four rough plates (GGX alpha 0.1 at the front to 0.005 at the back) and four
   sphere lights of equal power (radius 0.9 to 1/30), direct lighting.  Light
   sampling should win on the rough plates and small lights, BSDF sampling on the
   sharp plates and large lights, and the heuristics should keep the better of the
-  two everywhere (variance_maps.png).
+  two everywhere (variance_maps.png).  one_sample is the lecture's "pick a
+  technique at random" (one-sample MIS with the balance heuristic).
 scene: ../scenes/veach-mis.yaml
 film: {width: 160, height: 90}
 spp: [4, 16, 64]
@@ -20,4 +21,5 @@ strategies:
   - {name: balance, mis: balance}
   - {name: power, mis: power, mis_beta: 2}
   - {name: max, mis: max}
+  - {name: one_sample, mis: one_sample}
 target_relmse: 0.05

@@ -22,9 +22,9 @@ ENVIRONMENT_KINDS = ("constant", "envmap", "skybox")
 INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 # Estimator strategies (jaxrt.integrators.strategies documents each).
-MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max")
+MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max", "one_sample")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba", "max_albedo")
 # Light selection for next event estimation (jaxrt.lights.selection).
 SELECTION_MODES = ("power", "uniform", "uniform_emitter")
 # How next event estimation samples the environment (jaxrt.lights.environment).
-ENV_SAMPLING_MODES = ("auto", "importance", "compensated", "tessellated", "uniform")
+ENV_SAMPLING_MODES = ("auto", "importance", "compensated", "tessellated", "tessellated_average", "uniform")

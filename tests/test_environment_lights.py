@@ -189,3 +189,15 @@ def test_non_two_to_one_maps_and_importance_on_a_skybox_are_rejected(tmp_path):
     scene["emitters"].append({"type": "envmap", "file": str(STUDIO)})
     with pytest.raises(SceneError, match="at most one environment"):
         jaxrt.load_scene(scene)
+
+
+def test_tessellated_average_refuses_environment_parameters():
+    """Its NEE light is computed at load, so a fitted sky scale would reach only the
+    BSDF samples: refused, not silently half-applied."""
+    from jaxrt.errors import JaxrtInputError
+
+    scene = jaxrt.load_scene(_plane_scene({"type": "envmap", "file": str(STUDIO)}, env_sampling="tessellated_average"))
+    with pytest.raises(JaxrtInputError, match="cannot change under env_sampling: tessellated_average"):
+        jaxrt.with_parameters(scene, {"emitters[0].scale": np.full(3, 2.0, np.float32)})
+    plain = jaxrt.load_scene(_plane_scene({"type": "envmap", "file": str(STUDIO)}, env_sampling="tessellated"))
+    jaxrt.with_parameters(plain, {"emitters[0].scale": np.full(3, 2.0, np.float32)})

@@ -463,3 +463,33 @@ def test_tessellated_sky_sampler_follows_its_exact_density():
     assert np.mean(exact_pdf(g)) * 4 * np.pi == pytest.approx(1.0, abs=5e-3)
     close = np.abs(np.asarray(tessellated_sky_mis_pdf(sky, d)) / np.asarray(density) - 1) < 0.05
     assert close.mean() > 0.8  # nearest-cell table: off only near triangle edges
+
+
+def test_tessellated_average_lights_with_the_chosen_triangles_average():
+    """The lecture's biased variant: NEE's radiance is the triangle's average, the
+    direction and densities those of the unbiased sampler (same uniforms, same
+    draw), so on a map that is constant inside every triangle it is exact and on a
+    bright patch it is not."""
+    from types import SimpleNamespace
+
+    from jaxrt.lights.environment import sample_environment
+    from jaxrt.lights.tessellated_sky import tessellated_sky_sampler
+    from jaxrt.sampling.discrete import sample_discrete
+
+    image = np.ones((16, 32, 3), np.float32)
+    image[2:5, 20:24] = 50.0
+    env = environment_map(image)
+    sky = tessellated_sky_sampler(env, subdivisions=2)
+    emitters = SimpleNamespace(envmap=env, skybox=None, sky_sampler=sky)
+    rng = np.random.default_rng(16)
+    u, u_choice = jnp.asarray(rng.random((4000, 2)), jnp.float32), jnp.asarray(rng.random(4000), jnp.float32)
+    exact = sample_environment(emitters, "tessellated", u, u_choice)
+    average = sample_environment(emitters, "tessellated_average", u, u_choice)
+    for a, b in zip((exact[0], exact[2], exact[3]), (average[0], average[2], average[3])):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    triangle = np.asarray(jax.jit(lambda v: sample_discrete(sky.dist, v)[0])(u_choice))
+    np.testing.assert_array_equal(np.asarray(average[1]), np.asarray(sky.radiance)[triangle])
+    # Away from the patch the map is 1 everywhere: the average is exact.
+    dim = np.asarray(sky.radiance)[triangle, 1] < 1.0001
+    np.testing.assert_allclose(np.asarray(average[1])[dim], np.asarray(exact[1])[dim], rtol=1e-4)
+    assert np.abs(np.asarray(average[1])[~dim] - np.asarray(exact[1])[~dim]).max() > 1.0  # the blur

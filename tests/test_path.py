@@ -192,7 +192,7 @@ def test_double_counting_is_detected(monkeypatch):
     expected = le / (1 - albedo) * (1 - albedo**24)
     import jaxrt.integrators.path as path_module
 
-    monkeypatch.setattr(path_module, "mis_weight", lambda mode, beta, p, q, nee: p * 0 + 1.0)
+    monkeypatch.setattr(path_module, "mis_weight", lambda mode, beta, p, q, nee, picked=None: p * 0 + 1.0)
     # A different function must be traced: drop the cached programs (ours and JAX's)
     # before and after, so no other test sees the broken weights.
     import jax
@@ -214,10 +214,19 @@ def test_mis_weights_sum_to_one_and_detach():
 
     p_nee = jnp.array([0.5, 2.0, 0.0, 1.0, 3.0])
     p_bsdf = jnp.array([1.5, 2.0, 1.0, 0.0, 1e-3])
-    for code, _ in enumerate(MIS_MODES):
+    for code, name in enumerate(MIS_MODES):
         mode = jnp.asarray(code)
-        w_nee = strategies.mis_weight(mode, jnp.float32(2.0), p_nee, p_bsdf, True)
-        w_bsdf = strategies.mis_weight(mode, jnp.float32(2.0), p_bsdf, p_nee, False)
+        if name == "one_sample":
+            # One technique is picked per vertex, each with probability 1/2: the
+            # weights sum to one in expectation over the pick.
+            yes, no = jnp.ones(5, bool), jnp.zeros(5, bool)
+            w_nee = 0.5 * sum(strategies.mis_weight(mode, jnp.float32(2.0), p_nee, p_bsdf, True, k) for k in (yes, no))
+            w_bsdf = 0.5 * sum(strategies.mis_weight(mode, jnp.float32(2.0), p_bsdf, p_nee, False, k) for k in (no, yes))
+            unpicked = strategies.mis_weight(mode, jnp.float32(2.0), p_nee, p_bsdf, True, no)
+            np.testing.assert_array_equal(np.asarray(unpicked), np.where(np.asarray(p_bsdf) == 0, 1.0, 0.0))
+        else:
+            w_nee = strategies.mis_weight(mode, jnp.float32(2.0), p_nee, p_bsdf, True)
+            w_bsdf = strategies.mis_weight(mode, jnp.float32(2.0), p_bsdf, p_nee, False)
         # Where both techniques can produce the path the weights sum to 1; where only
         # one can, it gets 1.
         both = (p_nee > 0) & (p_bsdf > 0)

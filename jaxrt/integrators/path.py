@@ -58,11 +58,11 @@ from jaxrt.xla.fusion import materialize
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
 
 
-def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid):
+def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid, picked):
     """NEE's second half: ``(contribution (n, 3), rays (n,))`` of the `light` sample,
     the light's radiance times the BSDF value `f` towards it, the MIS weight (against
-    the BSDF's density `pdf_bsdf`) and visibility, over the sampling density
-    (selection included)."""
+    the BSDF's density `pdf_bsdf`; `picked`: one-sample MIS picked NEE) and
+    visibility, over the sampling density (selection included)."""
     n = si.p.shape[0]
     if light is None:
         return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
@@ -83,6 +83,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
         pmf * density_mis,
         jnp.where(is_area | is_env | is_sphere, pdf_bsdf, 0.0),
         True,
+        picked,
     )
     usable = valid & (p_nee > 0) & component_any(f > 0) & component_any(radiance > 0) & (w > 0)
     # Shadow ray from the side of the surface the light is on, off both surfaces.
@@ -125,7 +126,9 @@ class PathState:
     far clip for camera rays, inf after); ``throughput``: the path weight so
     far; ``radiance``: the estimate so far; ``active``: the path goes on;
     ``prev_pdf``, ``prev_delta``, ``prev_p``: the BSDF sample that made the ray and
-    the vertex it left from (for the MIS weight of the emitter it finds); ``eta_scale``: the product of eta^2 over
+    the vertex it left from (for the MIS weight of the emitter it finds);
+    ``prev_picked_bsdf``: whether one-sample MIS picked BSDF sampling for the direct
+    light at that vertex (``mis: one_sample``); ``eta_scale``: the product of eta^2 over
     refractions (Mitsuba's RR rule); ``depth``: segments traced so far (0 for a
     camera ray); ``pixel``, ``sample``: which estimate this path is, for its random
     numbers.
@@ -141,6 +144,7 @@ class PathState:
     prev_pdf: jax.Array
     prev_delta: jax.Array
     prev_p: jax.Array
+    prev_picked_bsdf: jax.Array
     eta_scale: jax.Array
     depth: jax.Array
     pixel: jax.Array
@@ -160,6 +164,7 @@ class PathState:
             prev_pdf=jnp.zeros(n),
             prev_delta=jnp.zeros(n, bool),
             prev_p=origins,
+            prev_picked_bsdf=jnp.ones(n, bool),
             eta_scale=jnp.ones(n),
             depth=jnp.zeros(n, jnp.int32),
             pixel=pixels,
@@ -223,7 +228,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             cone = sphere_cone_pdf(s.prev_p, scene.emitters.sphere_center[j], scene.emitters.sphere_radius[j], d)
             p_nee = p_nee + light_pmf_of_sphere_triangle(table, si.prim) * lax.stop_gradient(cone)
         p_nee = p_nee * scale_prev
-        w_hit = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_nee, False)
+        w_hit = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_nee, False, s.prev_picked_bsdf)
         w_hit = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_hit)
     else:
         w_hit = jnp.ones(n)
@@ -234,7 +239,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             * environment_pdf(scene.emitters, table.environment_strategy, d)
             * scale_prev
         )
-        w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False)
+        w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False, s.prev_picked_bsdf)
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
     else:
         w_esc = jnp.ones(n)
@@ -259,7 +264,9 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     # NEE's light sample, then the BSDF towards it and the BSDF's own sample in one
     # pass over the kinds, then NEE's shadow ray.
     light = sample_light(scene, spec, si_f, streams, s.sample, vertex, s.pixel)
-    u_lobe = streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 1)[:, 0]
+    # The lobe draw's hash makes two numbers: the second is one-sample MIS's pick.
+    u_lobe, u_pick = jnp.moveaxis(streams.uniforms(s.sample, vertex, Purpose.BSDF_LOBE, s.pixel, 2), -1, 0)
+    picked_nee = u_pick < 0.5
     u_dir = streams.uniforms(s.sample, vertex, Purpose.BSDF, s.pixel, 2)
     if light is None:
         bs = sample_bsdf(scene, spec, si.material, si.uv, wi_local, u_lobe, u_dir, order)
@@ -269,7 +276,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         (f_light, pdf_light), bs = eval_and_sample_bsdf(
             scene, spec, si.material, si.uv, wi_local, wo_light, u_lobe, u_dir, order
         )
-    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on)
+    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on, picked_nee)
     radiance = radiance + throughput * nee
     rays = rays + jnp.sum(shadow)
 
@@ -299,6 +306,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         prev_pdf=lax.stop_gradient(bs.pdf),
         prev_delta=bs.delta,
         prev_p=lax.stop_gradient(si.p),
+        prev_picked_bsdf=~picked_nee,
         eta_scale=eta_scale,
         depth=vertex,
     )

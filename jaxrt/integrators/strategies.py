@@ -3,7 +3,7 @@ Russian-roulette survival.
 
 Each strategy is a small pure function of pdfs or path state, chosen by an integer
 code that lives in the scene's integrator arrays, not in the program: an experiment
-comparing six MIS heuristics or sweeping a survival probability compiles once.
+comparing seven MIS heuristics or sweeping a survival probability compiles once.
 
 MIS (the lecture's "MIS revisited" slides; Veach 1997 ch. 9).  Two techniques can
 produce a path that ends on an area light, a sphere light or the environment: next
@@ -18,7 +18,13 @@ of the techniques that can produce it sum to one:
 - ``balance``: ``p_a / (p_a + p_b)``;
 - ``power``: ``p_a^beta / (p_a^beta + p_b^beta)`` (beta = ``mis_beta``, default 2);
 - ``max``: 1 for the technique with the larger density, 0 for the other (NEE wins
-  exact ties, so exactly one technique counts).
+  exact ties, so exactly one technique counts);
+- ``one_sample``: the lecture's "randomly pick a distribution": at each vertex one
+  of the two techniques is picked with probability 1/2 (a per-vertex random bit),
+  and only the picked one counts, with the one-sample balance weight
+  ``p_a / (c_a (p_a + p_b)) * p_a``, i.e. twice the balance weight (Veach 1997,
+  9.2.4).  Both techniques still draw their samples (the BSDF sample continues the
+  path); NEE skips its shadow ray when it is not picked.
 
 Paths only one technique can produce always get weight 1 from it, under every mode
 (so every mode is unbiased): emission reached through a delta BSDF lobe (NEE cannot
@@ -59,15 +65,21 @@ from jaxrt.vecmath import component_max, component_sum
 from jaxrt.vocabulary import MIS_MODES, RR_MODES
 
 _SMALLEST_NORMAL = float(np.finfo(np.float32).tiny)
-_BSDF, _NEE, _UNIFORM, _BALANCE, _POWER = (MIS_MODES.index(m) for m in ("bsdf", "nee", "uniform", "balance", "power"))
+_BSDF, _NEE, _UNIFORM, _BALANCE, _POWER, _ONE_SAMPLE = (
+    MIS_MODES.index(m) for m in ("bsdf", "nee", "uniform", "balance", "power", "one_sample")
+)
 
 
-def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax.Array, this_is_nee: bool) -> jax.Array:
+def mis_weight(
+    mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax.Array, this_is_nee: bool,
+    picked: jax.Array | None = None,
+) -> jax.Array:
     """Weight of a sample drawn by one technique (density `p_this`) against the other
     (density `p_other` of the same path), for the heuristic with code `mode`.
 
     Densities must be detached (MIS weights carry no gradient).  A zero `p_other`
-    means the other technique cannot produce the path: weight 1.
+    means the other technique cannot produce the path: weight 1.  `picked` (n,) bool:
+    whether ``one_sample`` picked this technique at the vertex (None: picked).
     """
     p_this = jax.lax.stop_gradient(p_this)
     p_other = jax.lax.stop_gradient(p_other)
@@ -108,6 +120,10 @@ def mis_weight(mode: jax.Array, beta: jax.Array, p_this: jax.Array, p_other: jax
     wins = p_this >= p_other if this_is_nee else p_this > p_other
     w = jnp.where(mode == _BALANCE, balance, jnp.where(mode == _POWER, power_weight, wins.astype(p_this.dtype)))
     w = jnp.where(mode == _UNIFORM, 0.5, w)
+    # One-sample MIS with probability 1/2 each: the picked technique's estimate is
+    # divided by 1/2 too (pure selects: no second conditional on the mode).
+    chosen = jnp.ones_like(alone) if picked is None else picked
+    w = jnp.where(mode == _ONE_SAMPLE, jnp.where(chosen, 2.0 * balance, 0.0), w)
     w = jnp.where(mode == _BSDF, 0.0 if this_is_nee else 1.0, w)
     w = jnp.where(mode == _NEE, 1.0 if this_is_nee else 0.0, w)
     # A path only this technique can produce gets weight 1 under every mode, so

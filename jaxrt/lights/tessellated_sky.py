@@ -29,7 +29,7 @@ from jaxrt.lights.envmap import EnvironmentMap, direction_to_uv, env_radiance, u
 from jaxrt.sampling.discrete import DiscreteDistribution, build_discrete, sample_discrete
 from jaxrt.xla.upload import to_device
 
-__all__ = ["tessellate_sky", "spherical_triangle_solid_angle", "triangle_strata"]
+__all__ = ["tessellate_sky", "spherical_triangle_solid_angle", "triangle_strata", "sample_tessellated_sky_triangle"]
 
 
 def spherical_triangle_solid_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -153,14 +153,17 @@ def tessellate_sky(
 class TessellatedSky:
     """Device arrays of the tessellated-sky sampler (see above): ``corners`` (T, 3, 3)
     flat-triangle vertices on the unit sphere, ``area`` (T,), ``normal`` (T, 3), the
-    triangle choice ``dist``, and ``mis_pdf`` (H, W) the tabulated density per sr
-    over a lat-long grid (Mitsuba's convention, world frame)."""
+    triangle choice ``dist``, ``mis_pdf`` (H, W) the tabulated density per sr
+    over a lat-long grid (Mitsuba's convention, world frame), and ``radiance``
+    (T, 3) each triangle's average radiance (the lecture's light, for
+    ``env_sampling: tessellated_average``)."""
 
     corners: jax.Array
     area: jax.Array
     normal: jax.Array
     dist: DiscreteDistribution
     mis_pdf: jax.Array
+    radiance: jax.Array
 
 
 _MIS_GRID = (128, 256)
@@ -190,6 +193,7 @@ def tessellated_sky_sampler(env, subdivisions: int = 3) -> TessellatedSky:
         normal=to_device(normal, f32),
         dist=dist,
         mis_pdf=to_device(grid.reshape(h, w), f32),
+        radiance=to_device(radiance, f32),
     )
 
 
@@ -227,13 +231,20 @@ def tessellated_sky_pdf(sky: TessellatedSky, d) -> np.ndarray:
 def sample_tessellated_sky(sky: TessellatedSky, u_triangle, u_point):
     """Directions (n, 3) and their exact density per sr (n,), for uniforms (n,) and
     (n, 2)."""
+    w, pdf, _ = sample_tessellated_sky_triangle(sky, u_triangle, u_point)
+    return w, pdf
+
+
+def sample_tessellated_sky_triangle(sky: TessellatedSky, u_triangle, u_point):
+    """:func:`sample_tessellated_sky` and the index (n,) of the triangle each
+    direction was drawn from."""
 
     t, pmf, _ = sample_discrete(sky.dist, u_triangle)
     p, _, _ = sample_triangle(sky.corners[t], u_point)
     r2 = jnp.sum(p * p, axis=-1)
     w = p / jnp.sqrt(r2)[:, None]
     cos = jnp.abs(jnp.sum(sky.normal[t] * w, axis=-1))
-    return w, pmf * r2 / (sky.area[t] * jnp.maximum(cos, 1e-12))
+    return w, pmf * r2 / (sky.area[t] * jnp.maximum(cos, 1e-12)), t
 
 
 def tessellated_sky_mis_pdf(sky: TessellatedSky, d):

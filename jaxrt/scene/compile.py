@@ -235,8 +235,8 @@ def environment_strategy(desc: SceneDescription) -> str | None:
         )
     if mode == "compensated":
         return "importance"  # the same sampler and program; only its table differs (environment_compensation)
-    if mode == "tessellated" and kinds[0] == "constant":
-        return "uniform"  # a constant sky is uniform: its tessellation would be too
+    if mode in ("tessellated", "tessellated_average") and kinds[0] == "constant":
+        return "uniform"  # a constant sky is uniform: its tessellation (and its averages) would be too
     return mode
 
 
@@ -354,7 +354,7 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         e = by_kind["skybox"][0].params
         fields["skybox"] = cube_map(e["faces"], scale=e["scale"])
     strategy = environment_strategy(desc)
-    if strategy == "tessellated":
+    if strategy in ("tessellated", "tessellated_average"):
         fields["sky_sampler"] = tessellated_sky_sampler(fields.get("envmap") or fields["skybox"])
     for k in ("point", "spot", "projector", "directional", "constant", "envmap", "skybox"):
         if by_kind[k]:

@@ -138,8 +138,26 @@ class _Builder:
                                   positive, get, put, emitter))
 
 
+def _frozen_sky(put: Callable) -> Callable:
+    """`put` for an environment whose NEE light is the tessellated sky's triangle
+    averages, computed once at load: a new value would reach only the BSDF samples
+    that escape, so it is refused (when the fit or render is traced)."""
+
+    def refuse(s, v):
+        raise JaxrtInputError(
+            "the environment's parameters cannot change under env_sampling: tessellated_average (its light for "
+            "NEE is the triangle averages computed at load); use env_sampling: tessellated or importance",
+            key="integrator.env_sampling",
+        )
+
+    return refuse
+
+
 def _emitter_parameters(b: _Builder) -> None:
     desc, em = b.compiled.description, b.compiled.scene.emitters
+    lights = b.compiled.scene.lights
+    frozen_sky = lights is not None and lights.environment_strategy == "tessellated_average"
+    sky_put = _frozen_sky if frozen_sky else (lambda put: put)
     rows: dict[str, int] = {}
     for e in desc.emitters:
         row = rows.get(e.kind, 0)
@@ -219,22 +237,22 @@ def _emitter_parameters(b: _Builder) -> None:
                 to_world = loaded @ _rotation_about_y(jnp.asarray(v, jnp.float32))
                 return _emitters(s, envmap=dataclasses.replace(s.emitters.envmap, to_world=to_world))
 
-            b.add(key, "scale", (3,), "factor", lambda s: s.emitters.envmap.scale, put_scale, lower=0.0,
+            b.add(key, "scale", (3,), "factor", lambda s: s.emitters.envmap.scale, sky_put(put_scale), lower=0.0,
                   positive=True)
-            b.add(key, "rotation", (), "degrees", lambda s: jnp.float32(0.0), put_rotation)
+            b.add(key, "rotation", (), "degrees", lambda s: jnp.float32(0.0), sky_put(put_rotation))
 
             def put_texels(s, v):
                 return _emitters(s, envmap=dataclasses.replace(s.emitters.envmap, image=jnp.asarray(v, jnp.float32)))
 
             # Many scalars (H x W x 3): a fit differentiates them in reverse mode.
             b.add(key, "texels", tuple(em.envmap.image.shape), "W/(sr m^2), before scale",
-                  lambda s: s.emitters.envmap.image, put_texels, lower=0.0, positive=True, xml_name="data")
+                  lambda s: s.emitters.envmap.image, sky_put(put_texels), lower=0.0, positive=True, xml_name="data")
         elif e.kind == "skybox":
             def put_sky_scale(s, v):
                 return _emitters(s, skybox=dataclasses.replace(s.emitters.skybox, scale=jnp.asarray(v, jnp.float32)))
 
             b.add(key, "scale", (3,), "factor", lambda s: jnp.broadcast_to(s.emitters.skybox.scale, (3,)),
-                  put_sky_scale, lower=0.0, positive=True)
+                  sky_put(put_sky_scale), lower=0.0, positive=True)
 
 
 def _primitive_ranges(compiled: CompiledScene) -> dict[str, tuple[int, int]]:

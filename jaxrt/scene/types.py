@@ -117,7 +117,7 @@ class Emitters:
     - ``constant_radiance`` (3,): the constant environment.
     - ``envmap`` (an equirectangular map), ``skybox`` (a cube map), and
       ``sky_sampler`` (the tessellated-sky NEE sampler, when ``env_sampling`` is
-      ``tessellated``); at most one environment emitter per scene.
+      ``tessellated`` or ``tessellated_average``); at most one environment emitter per scene.
     - ``sphere_center`` (L, 3), ``sphere_radius`` (L,): emissive sphere shapes
       (analytic, or tessellated with every vertex on that sphere), sampled for NEE by
       the cone of directions they subtend; ``sphere_of_triangle`` (N + S + K,) int32: the
@@ -148,7 +148,7 @@ class Emitters:
     constant_radiance: jax.Array | None = None
     envmap: EnvironmentMap | None = None
     skybox: CubeMap | None = None
-    sky_sampler: TessellatedSky | None = None  # env_sampling: tessellated
+    sky_sampler: TessellatedSky | None = None  # env_sampling: tessellated, tessellated_average
     sphere_center: jax.Array | None = None
     sphere_radius: jax.Array | None = None
     sphere_of_triangle: jax.Array | None = None
