@@ -64,7 +64,8 @@ def bundle(name: str) -> Path:
     (kept / "provenance.md").write_text(
         f"# {name}\n\n"
         f"- Command: `{command}` (regenerate with `python experiments/bundle_results.py {name}`).\n"
-        f"- Commit: `{meta.get('git_commit') or _git('rev-parse', 'HEAD') or 'unknown'}`{' with uncommitted changes' if dirty else ''}.\n"
+        f"- Rendered at commit `{meta.get('git_commit') or 'unknown'}`; summarised and plotted at "
+        f"`{_git('rev-parse', 'HEAD') or 'unknown'}`{' with uncommitted changes' if dirty else ''}.\n"
         f"- Measured: {meta.get('date', 'unknown')} on {meta['machine']['processor']}, "
         f"{platform.system()} ({len(meta['machine']['devices'])} JAX devices), JAX {meta['machine']['jax']}.\n"
         f"- Bundled: {datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds')}; "

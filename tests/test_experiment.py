@@ -57,7 +57,7 @@ def _summary(folder: Path) -> list[dict]:
 def test_end_to_end_writes_every_file(tiny_run):
     for name in ("config.yaml", "meta.json", "measurements.csv", "measurements.json", "summary.csv",
                  "summary.md", "reference.exr", "relmse_vs_spp.png", "relmse_vs_time.png",
-                 "efficiency.png", "variance_maps.png", "variance_ratio_maps.png", "paired.csv",
+                 "efficiency.png", "variance_maps.png", "variance_ratio_maps.png", "images.png", "paired.csv",
                  "relmse_vs_spp.pdf", "efficiency.pdf", "variance_maps.pdf"):
         assert (tiny_run / name).is_file() and (tiny_run / name).stat().st_size > 0, name
     rows = json.loads((tiny_run / "measurements.json").read_text())
@@ -268,6 +268,23 @@ def test_rr_sweep_is_found_among_other_policies():
     cfg = load_config(root / "configs" / "rr-survival.yaml", ["strategies[1].rr_p=0.2,0.6"])
     assert [p for p, _ in rr_sweep(cfg)] == [0.2, 0.6]
     assert rr_sweep(load_config(root / "configs" / "tiny.yaml")) is None
+
+
+def test_sweeps_of_other_numeric_keys_are_found_with_their_defaults():
+    """A strategy that leaves a swept key at its default is part of the sweep
+    (env-compensation.yaml's `compensated` has c = 1 unwritten), and sweeping the
+    reference's own strategy keeps the config valid (the reference takes the first
+    value)."""
+    from jaxrt.experiment.plots import parameter_sweep
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "configs" / "env-compensation.yaml")
+    assert parameter_sweep(cfg, "env_compensation") == [
+        (0.5, "compensated-0.5"), (1.0, "compensated"), (2.0, "compensated-2")]
+    cfg = load_config(root / "configs" / "mis-veach.yaml", ["strategies[4].mis_beta=1,3"])
+    assert parameter_sweep(cfg, "mis_beta") == [(1.0, "power+mis_beta=1"), (3.0, "power+mis_beta=3")]
+    assert cfg.reference["strategy"] == "power+mis_beta=1"
+    assert parameter_sweep(load_config(root / "configs" / "tiny.yaml"), "mis_beta") is None  # one power strategy
 
 
 def test_time_budgets_and_a_stored_reference(tiny_run, tmp_path):

@@ -154,3 +154,14 @@ def test_baseline_key_picks_the_strategy_and_refuses_unknown_names(tmp_path):
 
     with pytest.raises(JaxrtInputError, match=r"baseline: expected one of the strategy names a, b, got 'z'"):
         _config(["a", "b"], baseline="z")
+
+
+def test_crop_window_finds_the_noisiest_region():
+    from jaxrt.experiment.plots import crop_window
+
+    v = np.zeros((40, 80))
+    v[30:38, 5:20] = 1.0  # a noisy patch of 8 x 15 pixels
+    y0, y1, x0, x1 = crop_window(v)
+    assert (y1 - y0, x1 - x0) == (10, 20)
+    assert y0 <= 30 and y1 >= 38 and x0 <= 5 and x1 >= 20
+    assert crop_window(np.full((8, 8), np.nan)) == (0, 2, 0, 2)

@@ -72,6 +72,11 @@ class Budget:
         return str(int(self.value)) if self.kind == "spp" else f"{self.value:g}s"
 
 
+def image_name(strategy: str, budget: Budget, repetition: int) -> str:
+    """Path of a repetition's image inside the results folder."""
+    return f"images/{strategy}_{budget.label}_r{repetition}.exr"
+
+
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     """A validated experiment.
@@ -267,15 +272,21 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
             raise r.error(f"strategies[{i}].name", f"expected letters, digits and . _ = + -, got {label!r}")
         strategies.append(Strategy(label or _label(s), s))
     pairs = _expand(strategies, sweeps)
-    strategies = [s for _, s in pairs]
+    strategies_written, strategies = strategies, [s for _, s in pairs]
     names = [s.name for s in strategies]
     for i, n in enumerate(names):
         if n in names[:i]:
             raise r.error(f"strategies[{i}].name", f"duplicate strategy name '{n}'")
 
     _check_strategies(r, scene, width, height, pairs)
+    # A strategy named by reference.strategy or baseline that a sweep expanded stands
+    # for its first expansion (all of them are unbiased estimates of the same image).
+    first_of = {}
+    for origin, s in pairs:
+        first_of.setdefault(strategies_written[origin].name, s.name)
 
     baseline = raw.get("baseline", names[0])
+    baseline = first_of.get(baseline, baseline) if baseline not in names else baseline
     if baseline not in names:
         raise r.error("baseline", f"expected one of the strategy names {', '.join(names)}, got {baseline!r}")
 
@@ -289,6 +300,7 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
         reference = {"file": str(ref_file)}
     else:
         ref_strategy = ref.get("strategy", names[0])
+        ref_strategy = first_of.get(ref_strategy, ref_strategy) if ref_strategy not in names else ref_strategy
         if ref_strategy not in names:
             raise r.error("reference.strategy", f"expected one of {', '.join(names)}, got {ref_strategy!r}")
         reference = {

@@ -12,8 +12,12 @@ each written as PNG and as PDF (vector, for a paper).
 - ``variance_ratio_maps``: per pixel, each strategy's variance over the baseline's at
   the largest budget, on a logarithmic scale centred on 1 (blue: lower than the
   baseline).
-- ``efficiency_vs_p``: efficiency against the survival probability ``rr_p``, only
-  when the strategies differ in nothing but ``rr_p`` (a Russian-roulette sweep).
+- ``images``: the reference and each strategy's first repetition at the largest
+  budget at one exposure, with the crop where the strategies' variance is largest
+  magnified below each.
+- ``efficiency_vs_p``, ``efficiency_vs_mis_beta``, ``efficiency_vs_env_compensation``:
+  efficiency (log scale, standard-error bars) against a swept numeric key, when two
+  or more strategies differ in nothing but it; the other strategies as levels.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxrt.experiment.config import ExperimentConfig
+from jaxrt.experiment.config import ExperimentConfig, image_name
 
 
 def _pyplot():
@@ -87,18 +91,43 @@ def _largest_budget_rows(cfg, table):
     return [t for t in table if t["budget_kind"] == b.kind and float(t["budget"]) == float(b.value)], b
 
 
-def rr_sweep(cfg: ExperimentConfig) -> list[tuple[float, str]] | None:
-    """(rr_p, strategy name) pairs of the largest group of two or more strategies
-    that differ only in ``rr_p`` (a Russian-roulette sweep, e.g. from
-    ``strategies[1].rr_p=0.1,0.3,...``); None without one."""
+#: Numeric strategy keys whose sweeps get an efficiency plot, with their axis labels,
+#: and the value a strategy has when it leaves the key out (where the key applies).
+SWEPT_KEYS = {
+    "rr_p": "Russian-roulette survival probability rr_p",
+    "mis_beta": "power-heuristic exponent mis_beta",
+    "env_compensation": "MIS compensation env_compensation (x mean luminance)",
+}
+_DEFAULTS = {
+    "rr_p": ("rr", "fixed", 0.5),
+    "mis_beta": ("mis", "power", 2.0),
+    "env_compensation": ("env_sampling", "compensated", 1.0),
+}
+
+
+def parameter_sweep(cfg: ExperimentConfig, key: str) -> list[tuple[float, str]] | None:
+    """(value, strategy name) pairs of the largest group of two or more strategies
+    that differ only in the numeric strategy key `key` (a sweep, e.g. from
+    ``strategies[1].rr_p=0.1,0.3,...``); a strategy that leaves `key` out has its
+    default where the key applies (``mis_beta`` 2 under ``mis: power``).  None
+    without one."""
+    mode_key, mode, default = _DEFAULTS[key]
     groups: dict = {}
     for s in cfg.strategies:
-        if s.integrator.get("rr_p") is None:
+        value = s.integrator.get(key)
+        if value is None and s.integrator.get(mode_key) == mode:
+            value = default
+        if value is None:
             continue
-        rest = tuple(sorted((k, str(v)) for k, v in s.integrator.items() if k != "rr_p"))
-        groups.setdefault(rest, []).append((float(s.integrator["rr_p"]), s.name))
+        rest = tuple(sorted((k, str(v)) for k, v in s.integrator.items() if k != key))
+        groups.setdefault(rest, []).append((float(value), s.name))
     sweeps = [sorted(g) for g in groups.values() if len({p for p, _ in g}) == len(g) >= 2]
     return max(sweeps, key=len) if sweeps else None
+
+
+def rr_sweep(cfg: ExperimentConfig) -> list[tuple[float, str]] | None:
+    """:func:`parameter_sweep` of ``rr_p``."""
+    return parameter_sweep(cfg, "rr_p")
 
 
 def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict) -> list[Path]:
@@ -154,29 +183,95 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
                   "variance ratio to the baseline", f"{cfg.name}: variance against {cfg.baseline} at {budget.label}",
                   written[-1])
 
-    sweep = rr_sweep(cfg)
-    if sweep is not None:
+    grid = write_image_grid(plt, cfg, out, table, maps)
+    if grid is not None:
+        written.append(grid)
+
+    for key, label in SWEPT_KEYS.items():
+        sweep = parameter_sweep(cfg, key)
+        if sweep is None:
+            continue
         fig, ax = plt.subplots(figsize=(6, 4.5))
+        swept = {n for _, n in sweep}
         for b in cfg.budgets:
             by_name = {t["strategy"]: t for t in table if t["budget_kind"] == b.kind and float(t["budget"]) == float(b.value)}
-            pts = [(p, by_name[n]["efficiency"]) for p, n in sweep if n in by_name]
+            pts = [(p, by_name[n]["efficiency"], by_name[n].get("efficiency_se", math.nan)) for p, n in sweep if n in by_name]
             if pts:
-                ax.plot(*zip(*pts), marker="o", label=f"fixed p, budget {b.label}")
-            # The other strategies (other RR policies) as levels to compare with.
+                x, y, e = (np.array(v, float) for v in zip(*pts))
+                e = np.where(np.isfinite(e), np.minimum(e, 0.999 * y), 0.0)
+                ax.errorbar(x, y, yerr=e, marker="o", capsize=3, label=f"{key} swept, budget {b.label}")
+            # The other strategies (other policies) as levels to compare with.
             if b == cfg.budgets[-1]:
-                swept = {n for _, n in sweep}
                 for i, (name, t) in enumerate(sorted((n, t) for n, t in by_name.items() if n not in swept)):
                     ax.axhline(t["efficiency"], ls=(0, (4, 2)), lw=1, color=f"C{(i + 1) % 10}", label=f"{name}, budget {b.label}")
-
-        ax.set_xlabel("Russian-roulette survival probability rr_p")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
         ax.set_ylabel("efficiency 1 / (relMSE x time)  (1/s)")
         ax.set_title(cfg.name)
-        ax.grid(True, alpha=0.3)
+        ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize="small")
         fig.tight_layout()
-        written.append(out / "efficiency_vs_p.png")
+        # rr_p keeps its historical file name.
+        written.append(out / ("efficiency_vs_p.png" if key == "rr_p" else f"efficiency_vs_{key}.png"))
         _save(plt, fig, written[-1])
     return written
+
+
+def crop_window(relative_variance: np.ndarray, fraction: float = 0.25) -> tuple[int, int, int, int]:
+    """``(y0, y1, x0, x1)``: the window of `fraction` of the film's height and width
+    whose mean relative variance (an (H, W) map) is largest, where estimators
+    differ most (a summed-area table; ties go to the first)."""
+    h, w = relative_variance.shape
+    ch, cw = max(1, round(h * fraction)), max(1, round(w * fraction))
+    v = np.nan_to_num(np.asarray(relative_variance, np.float64), nan=0.0, posinf=0.0)
+    table = np.pad(v, ((1, 0), (1, 0))).cumsum(0).cumsum(1)
+    sums = table[ch:, cw:] - table[:-ch, cw:] - table[ch:, :-cw] + table[:-ch, :-cw]
+    y0, x0 = np.unravel_index(int(np.argmax(sums)), sums.shape)
+    return int(y0), int(y0 + ch), int(x0), int(x0 + cw)
+
+
+def write_image_grid(plt, cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict) -> Path | None:
+    """``images``: the reference and each strategy's first repetition at the largest
+    budget, sRGB at one exposure, and below each the same crop magnified: the
+    window where the strategies' summed relative variance is largest."""
+    from jaxrt.image_io import read_exr
+    from jaxrt.image_io.transfer import encode_srgb
+
+    rows, budget = _largest_budget_rows(cfg, table)
+    reference_file = out / "reference.exr"
+    if not rows or not reference_file.is_file():
+        return None
+    reference = read_exr(reference_file)[0].astype(np.float64)
+    panels = [("reference", reference)]
+    for t in rows:
+        f = out / image_name(t["strategy"], budget, 0)
+        if f.is_file():
+            panels.append((t["strategy"], read_exr(f)[0].astype(np.float64)))
+    denominator = np.mean(reference, axis=-1) ** 2 + cfg.eps
+    spread = sum(np.mean(m, axis=-1) / denominator for (n, b), (_, m) in maps.items() if b == budget)
+    y0, y1, x0, x1 = crop_window(spread if np.ndim(spread) == 2 else np.zeros(reference.shape[:2]))
+    # One exposure for all: the reference's 99th percentile maps to white (a small
+    # light seen directly stays above it, the lit scene keeps its tones).
+    white = max(float(np.percentile(reference, 99)), 1e-12)
+    show = lambda img: np.clip(encode_srgb(np.clip(img / white, 0.0, 1.0)), 0.0, 1.0)  # noqa: E731
+    n = len(panels)
+    h, w = reference.shape[:2]
+    size = 2.4
+    fig, axes = plt.subplots(2, n, figsize=(size * n, size * (h / w + (y1 - y0) / (x1 - x0)) + 0.6), squeeze=False,
+                             layout="constrained")
+    for i, (name, img) in enumerate(panels):
+        top, bottom = axes[0, i], axes[1, i]
+        top.imshow(show(img), interpolation="nearest")
+        top.add_patch(plt.Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0, y1 - y0, fill=False, ec="yellow", lw=1))
+        top.set_title(name, fontsize="small")
+        bottom.imshow(show(img[y0:y1, x0:x1]), interpolation="nearest")
+        for ax in (top, bottom):
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.suptitle(f"{cfg.name}: repetition 0 at {budget.label}, crop where the variance is largest", fontsize="medium")
+    path = out / "images.png"
+    _save(plt, fig, path)
+    return path
 
 
 def _map_grid(plt, panels, norm, cmap: str, label: str, title: str, path: Path, floor: float | None = None) -> None:

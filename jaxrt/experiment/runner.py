@@ -28,7 +28,7 @@ from jaxrt._version import __version__
 from jaxrt.api import load_scene
 from jaxrt.errors import JaxrtInputError
 from jaxrt.experiment import metrics
-from jaxrt.experiment.config import Budget, ExperimentConfig, load_config
+from jaxrt.experiment.config import Budget, ExperimentConfig, image_name, load_config
 from jaxrt.experiment.plots import write_plots
 from jaxrt.experiment.summary import summarize, write_summary
 from jaxrt.image_io import read_exr, write_exr
@@ -40,11 +40,6 @@ MEASUREMENT_FIELDS = (
     "compile_seconds", "rays_traced", "rr_terminated", "path_vertices", "mse", "relmse", "mean_difference",
     "image",
 )
-
-
-def image_name(strategy: str, budget: Budget, repetition: int) -> str:
-    """Path of a repetition's image inside the results folder."""
-    return f"images/{strategy}_{budget.label}_r{repetition}.exr"
 
 
 def variance_name(strategy: str, budget: Budget) -> str:
