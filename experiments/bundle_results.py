@@ -30,6 +30,7 @@ KEPT = ROOT / "experiments" / "results" / "runs"
 #: name -> (config, overrides)
 RUNS = {
     "mis-veach": ("mis-veach", []),
+    "mis-sample-counts": ("mis-sample-counts", []),
     "rr-survival": ("rr-survival", []),
     "env-sampling": ("env-sampling", []),
     "env-compensation": ("env-compensation", []),

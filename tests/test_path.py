@@ -104,6 +104,44 @@ def test_enclosure_renders_le_over_one_minus_albedo_for_every_mis_and_rr():
     assert not failures, f"expected {expected:.4f}: {failures}"
 
 
+def test_several_light_samples_per_vertex_stay_unbiased():
+    """nee_samples = 3: the weights count the light technique's three samples
+    (balance: 3 p_nee / (3 p_nee + p_bsdf)) and the three estimates average, so
+    both analytic answers hold for every heuristic: the enclosure's area light
+    (BSDF-found emission weighted against 3 p_nee) and the constant sky's
+    environment NEE (escaping rays weighted against it)."""
+    albedo, le = 0.5, 1.0
+    expected = le / (1 - albedo) * (1 - albedo**24)
+    failures = []
+    for mis in ("bsdf", "nee", "balance", "power", "one_sample"):
+        for scene, answer in ((_enclosure(albedo, le, mis, "mitsuba"), expected), (_convex(0.3, mis, "mitsuba"), 0.3)):
+            scene["integrator"]["nee_samples"] = 3
+            r = jaxrt.render(jaxrt.load_scene(scene), seed=6, progress=False)
+            mean, se = _mean_and_se(r)
+            if np.any(np.abs(mean - answer) > Z * se + 2e-6):
+                failures.append((mis, answer, mean.round(4).tolist(), se.round(4).tolist()))
+    assert not failures, failures
+
+
+def test_extra_light_samples_trace_their_shadow_rays():
+    """Each extra light sample is a shadow ray more per NEE vertex: the enclosure's
+    NEE-only paths trace three where they traced one."""
+    one = _enclosure(0.5, 1.0, "nee", "off", max_depth=2)
+    three = _enclosure(0.5, 1.0, "nee", "off", max_depth=2)
+    three["integrator"]["nee_samples"] = 3
+    a = jaxrt.render(jaxrt.load_scene(one), seed=1, progress=False)
+    b = jaxrt.render(jaxrt.load_scene(three), seed=1, progress=False)
+    # max_depth 2: two segments per path (4608 rays), and at the one NEE vertex a
+    # shadow ray per usable light sample (a point on the wall's own face is not).
+    segments = a.counters["vertices"]
+    assert segments == b.counters["vertices"] == 2 * 12 * 12 * 16
+    shadow_a, shadow_b = a.rays_traced - segments, b.rays_traced - segments
+    # The usable share is ~0.83 per sample: 3 x 2304 draws put 3 shadow_a within a
+    # few tenths of a percent of shadow_b (5 % is ~10 standard deviations).
+    assert shadow_b == pytest.approx(3 * shadow_a, rel=0.05) and shadow_a > 0.5 * segments / 2
+    assert b.variance.mean() < a.variance.mean()
+
+
 def test_power_heuristic_with_a_large_exponent_stays_unbiased():
     """beta = 100 once rendered the Cornell box at half its brightness (both powers
     underflowed to 0); the enclosure's analytic answer must hold for any beta."""

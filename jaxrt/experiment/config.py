@@ -38,7 +38,7 @@ CONFIG_KEYS = (
 #: Keys of the path integrator that a strategy may set (docs/scene-format.md).
 STRATEGY_KEYS = (
     "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling",
-    "env_compensation",
+    "env_compensation", "nee_samples",
 )
 
 _NAME = re.compile(r"[A-Za-z0-9._=+-]+")

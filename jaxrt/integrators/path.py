@@ -35,7 +35,7 @@ from jax import lax
 from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max
 from jaxrt.float_error import offset_ray_origin
-from jaxrt.integrators.bsdf_dispatch import eval_and_sample_bsdf, kind_order, sample_bsdf
+from jaxrt.integrators.bsdf_dispatch import eval_and_sample_bsdf, eval_bsdf, kind_order, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction
 from jaxrt.lights import light_pmf_of_sphere_triangle, light_pmf_of_triangle, selection_scale
@@ -58,11 +58,21 @@ from jaxrt.xla.fusion import materialize
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
 
 
+def stream_bounces(spec: SceneSpec) -> int:
+    """Rows of bounces the random streams need: one per vertex, and one more set per
+    extra light sample (sample j of vertex v draws as bounce ``v + j (max_depth + 1)``,
+    so the first sample's numbers do not change with ``nee_samples``)."""
+    return (spec.max_depth + 1) * spec.nee_samples
+
+
 def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid, picked):
     """NEE's second half: ``(contribution (n, 3), rays (n,))`` of the `light` sample,
     the light's radiance times the BSDF value `f` towards it, the MIS weight (against
     the BSDF's density `pdf_bsdf`; `picked`: one-sample MIS picked NEE) and
-    visibility, over the sampling density (selection included)."""
+    visibility, over the sampling density (selection included), for one of the
+    vertex's ``spec.nee_samples`` light samples.  The weight counts the samples as
+    Veach's heuristics with sample counts do (the density of N light samples is N
+    times one's), and the estimate is divided by N: N samples average."""
     n = si.p.shape[0]
     if light is None:
         return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
@@ -76,11 +86,12 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
     density = lax.stop_gradient(density)
     density_mis = density if density_mis is None else lax.stop_gradient(density_mis)
     p_nee = pmf * density
+    count = spec.nee_samples
     # Delta lights (point, directional) cannot be found by BSDF sampling: weight 1.
     w = mis_weight(
         scene.integrator["mis"],
         scene.integrator["mis_beta"],
-        pmf * density_mis,
+        count * pmf * density_mis,
         jnp.where(is_area | is_env | is_sphere, pdf_bsdf, 0.0),
         True,
         picked,
@@ -113,7 +124,7 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
             blocked = jnp.where(is_sphere, ~reached, hit.valid)
     else:
         blocked = trace.occluded(scene.accel, origin, direction, 0.0, t_max)
-    scale = jnp.where(usable & ~blocked, w / jnp.where(p_nee > 0, p_nee, 1.0), 0.0)
+    scale = jnp.where(usable & ~blocked, w / jnp.where(p_nee > 0, count * p_nee, 1.0), 0.0)
     return materialize((f * radiance * scale[:, None], usable.astype(jnp.int32)))
 
 
@@ -227,7 +238,8 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             j = jnp.clip(scene.emitters.sphere_of_triangle[si.prim], 0, scene.emitters.sphere_radius.shape[0] - 1)
             cone = sphere_cone_pdf(s.prev_p, scene.emitters.sphere_center[j], scene.emitters.sphere_radius[j], d)
             p_nee = p_nee + light_pmf_of_sphere_triangle(table, si.prim) * lax.stop_gradient(cone)
-        p_nee = p_nee * scale_prev
+        # N light samples per vertex: their density is N times one's (sample counts).
+        p_nee = p_nee * scale_prev * spec.nee_samples
         w_hit = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_nee, False, s.prev_picked_bsdf)
         w_hit = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_hit)
     else:
@@ -238,6 +250,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             table.environment_pmf()
             * environment_pdf(scene.emitters, table.environment_strategy, d)
             * scale_prev
+            * spec.nee_samples
         )
         w_esc = mis_weight(params["mis"], params["mis_beta"], s.prev_pdf, p_env, False, s.prev_picked_bsdf)
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
@@ -277,6 +290,11 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             scene, spec, si.material, si.uv, wi_local, wo_light, u_lobe, u_dir, order
         )
     nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on, picked_nee)
+    for j in range(1, spec.nee_samples if light is not None else 1):
+        more = sample_light(scene, spec, si_f, streams, s.sample, vertex + j * (spec.max_depth + 1), s.pixel)
+        f_more, pdf_more = eval_bsdf(scene, spec, si.material, si.uv, wi_local, to_local(more.direction, ns), order)
+        nee_j, shadow_j = _nee(scene, spec, trace, si_f, more, f_more, pdf_more, go_on, picked_nee)
+        nee, shadow = nee + nee_j, shadow + shadow_j
     radiance = radiance + throughput * nee
     rays = rays + jnp.sum(shadow)
 
@@ -321,7 +339,7 @@ def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, d
     paths masked.  It is differentiable (a ``fori_loop`` with each vertex under
     ``jax.checkpoint``); :func:`jaxrt.integrators.path_refill.path_film` computes the
     same estimator with the same random numbers faster, refilling finished lanes."""
-    streams = Streams.of(key, spec.max_depth + 1)
+    streams = Streams.of(key, stream_bounces(spec))
 
     def vertex(_, carry):
         state, rays, rr_dead = carry

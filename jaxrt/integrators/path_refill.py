@@ -40,7 +40,7 @@ from jax import lax
 from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
 from jaxrt.film.splat import UNROLLED_SPLAT_REACH, accumulate, film_channels, filter_weight
-from jaxrt.integrators.path import PathState, Tracer, path_vertex
+from jaxrt.integrators.path import PathState, Tracer, path_vertex, stream_bounces
 from jaxrt.sampling.rng import Streams
 from jaxrt.scene.types import Scene, SceneSpec
 from jaxrt.xla.compaction import in_order
@@ -212,7 +212,7 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
     returns the first- and second-order films ((W H, c) each,
     :func:`jaxrt.film.splat.film_channels`) and the counters."""
     n_pix = spec.width * spec.height
-    streams = Streams.of(key, spec.max_depth + 1)
+    streams = Streams.of(key, stream_bounces(spec))
     lane = jnp.arange(slots, dtype=jnp.int32)
 
     def fresh(position, live):

@@ -193,6 +193,7 @@ def compile_scene(
         n_spheres=len(analytic_spheres),
         n_disks=len(analytic_disks),
         material_choices=choices,
+        nee_samples=int(desc.integrator.params.get("nee_samples", 1)),
     )
     if desc.integrator.kind == "path":
         check_supported(spec.material_kinds)

@@ -119,7 +119,7 @@ INTEGRATOR_KEYS = {
     "ao": ("type", "distance"),
     "path": (
         "type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling",
-        "env_compensation",
+        "env_compensation", "nee_samples",
     ),
     "normals": ("type",),
 }
@@ -153,6 +153,9 @@ def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
             "path",
             {
                 "max_depth": _int(ctx, v.get("max_depth", 8), "integrator.max_depth", lo=1, hi=1024),
+                # Unrolled in the program: each one is a light sample, a BSDF
+                # evaluation and a shadow ray more per vertex.
+                "nee_samples": _int(ctx, v.get("nee_samples", 1), "integrator.nee_samples", lo=1, hi=16),
                 "mis": _choice(ctx, v.get("mis", "power"), "integrator.mis", MIS_MODES),
                 "mis_beta": _number(ctx, v.get("mis_beta", 2.0), "integrator.mis_beta", lo=0.0, lo_open=True),
                 "rr": _choice(ctx, v.get("rr", "mitsuba"), "integrator.rr", RR_MODES),

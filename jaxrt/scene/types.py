@@ -53,6 +53,7 @@ class SceneSpec:
     # (kind, key, value): BSDF choices every row of a kind shares, traced as constants
     # (jaxrt.materials.shared_choices).
     material_choices: tuple[tuple[str, str, bool | int], ...] = ()
+    nee_samples: int = 1  # light samples per path vertex (path integrator; unrolled)
 
     @property
     def width(self) -> int:
