@@ -5,7 +5,7 @@
 Each run renders `configs/<config>.yaml` (with the overrides listed in RUNS) into
 `experiments/out/runs/<NAME>/` (the full results folder: images, EXRs, PDFs) and
 copies what a reader needs into `experiments/results/runs/<NAME>/`: `summary.md`,
-`summary.csv`, `paired.csv`, the PNG figures, and `provenance.md` (the commit, whether
+`summary.csv`, `paired.csv`, the PNG figures (in 256 colours), and `provenance.md` (the commit, whether
 the tree had uncommitted changes, the date, the machine, and the command that
 regenerates the run).  Without names every run below is made, one after the other
 (about 15 minutes on a 2-core laptop CPU).  A run resumes what its folder under
@@ -45,6 +45,15 @@ def _git(*args: str) -> str:
     return done.stdout.strip() if done.returncode == 0 else ""
 
 
+def _small_png(src: Path, dst: Path) -> None:
+    """A 256-colour copy: the noisy variance maps are 0.5-0.8 MB in full colour and a
+    fifth of that in a palette, which a figure's few colour scales fit."""
+    from PIL import Image
+
+    with Image.open(src) as image:
+        image.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(dst, optimize=True)
+
+
 def bundle(name: str) -> Path:
     from jaxrt.experiment import run_experiment
 
@@ -58,7 +67,7 @@ def bundle(name: str) -> Path:
         if (out / f).is_file():
             shutil.copy2(out / f, kept / f)
     for png in sorted(out.glob("*.png")):
-        shutil.copy2(png, kept / png.name)
+        _small_png(png, kept / png.name)
     meta = json.loads((out / "meta.json").read_text())
     dirty = bool(_git("status", "--porcelain", "--untracked-files=no"))
     command = " ".join(["jaxrt experiment", f"configs/{config}.yaml", *overrides])

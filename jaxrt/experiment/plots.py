@@ -285,7 +285,7 @@ def _map_grid(plt, panels, norm, cmap: str, label: str, title: str, path: Path, 
     for ax in axes.ravel():
         ax.axis("off")
     for ax, (name, g) in zip(axes.ravel(), panels):
-        image = ax.imshow(g if floor is None else np.clip(g, floor, None), norm=norm, cmap=cmap)
+        image = ax.imshow(g if floor is None else np.clip(g, floor, None), norm=norm, cmap=cmap, interpolation="nearest")
         ax.set_title(name, fontsize="small")
     if image is not None:
         fig.colorbar(image, ax=axes.ravel().tolist(), label=label, shrink=0.9)
