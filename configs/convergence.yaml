@@ -11,6 +11,7 @@ repetitions: 4
 seed: 0
 reference: {spp: 8192, seed: 1000, strategy: power}
 eps: 1.0e-2
+baseline: power
 strategies:
   - {name: bsdf, mis: bsdf, rr: "off"}
   - {name: nee, mis: nee, rr: "off"}

@@ -14,6 +14,7 @@ repetitions: 2
 seed: 0
 reference: {spp: 1024, seed: 1000, strategy: importance}
 eps: 1.0e-2
+baseline: importance
 strategies:
   - {name: bsdf, mis: bsdf, env_sampling: importance}
   - {name: importance, mis: power, env_sampling: importance}

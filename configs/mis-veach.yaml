@@ -14,6 +14,7 @@ repetitions: 2
 seed: 0
 reference: {spp: 1024, seed: 1000, strategy: power}
 eps: 1.0e-2
+baseline: power
 strategies:
   - {name: bsdf, mis: bsdf}
   - {name: nee, mis: nee}

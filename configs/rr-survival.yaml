@@ -15,6 +15,7 @@ repetitions: 3
 seed: 0
 reference: {spp: 2048, seed: 1000, strategy: "off"}
 eps: 1.0e-2
+baseline: mitsuba
 strategies:
   - {name: "off", rr: "off", max_depth: 32}
   - {name: fixed, rr: fixed, rr_p: 0.5, rr_depth: 3, max_depth: 32}

@@ -93,9 +93,15 @@ def main(argv=None) -> int:
     unknown = [n for n in args.names if n not in RUNS]
     if unknown:
         parser.error(f"unknown run(s) {', '.join(unknown)}; expected any of {', '.join(RUNS)}")
+    from jaxrt.errors import JaxrtInputError
+
     for name in args.names or list(RUNS):
         print(f"== {name}", flush=True)
-        print(f"kept in {bundle(name)}", flush=True)
+        try:
+            print(f"kept in {bundle(name)}", flush=True)
+        except JaxrtInputError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     return 0
 
 

@@ -141,6 +141,19 @@ def test_resume_with_damaged_measurements_names_the_file(tiny_run, tmp_path):
     assert "\n" not in str(info.value)
 
 
+def test_resume_under_a_new_baseline_summarises_again_without_rendering(tiny_run, tmp_path):
+    import shutil
+
+    out = tmp_path / "rebased"
+    shutil.copytree(tiny_run, out)
+    before = (out / "measurements.json").read_bytes()
+    run_experiment(TINY, overrides=["baseline=power"], out_dir=out)
+    assert (out / "measurements.json").read_bytes() == before
+    with (out / "paired.csv").open() as f:
+        assert {(p["strategy"], p["baseline"]) for p in csv.DictReader(f)} == {("bsdf", "power"), ("nee", "power")}
+    assert "baseline: power" in (out / "config.yaml").read_text()
+
+
 def test_resume_refuses_a_different_config(tiny_run):
     with pytest.raises(JaxrtInputError, match="different config"):
         run_experiment(TINY, overrides=["eps=0.5"], out_dir=tiny_run)

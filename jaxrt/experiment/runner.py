@@ -47,6 +47,11 @@ def variance_name(strategy: str, budget: Budget) -> str:
     return f"images/variance_{strategy}_{budget.label}.exr"
 
 
+#: Config keys that change only the summary, not a render: a folder resumes under
+#: new values of them (and its config.yaml takes them).
+SUMMARY_ONLY = ("description", "baseline", "target_relmse")
+
+
 def _write_atomically(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text, encoding="utf-8")
@@ -104,11 +109,14 @@ def _prepare_folder(cfg: ExperimentConfig, out_dir) -> Path:
     config_file = out / "config.yaml"
     if config_file.is_file():
         previous = yaml.safe_load(config_file.read_text(encoding="utf-8"))
-        if previous != cfg.resolved:
+        renders = lambda c: {k: v for k, v in (c or {}).items() if k not in SUMMARY_ONLY}  # noqa: E731
+        if not isinstance(previous, dict) or renders(previous) != renders(cfg.resolved):
             raise JaxrtInputError(
                 "the folder holds results of a different config; resume only with the same "
                 "config and overrides, or choose another --out", file=str(out),
             )
+        if previous != cfg.resolved:
+            config_file.unlink()  # the same renders, summarised anew: the new keys are written below
     try:
         (out / "images").mkdir(parents=True, exist_ok=True)
     except OSError as e:
