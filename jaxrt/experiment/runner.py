@@ -221,38 +221,40 @@ def run_experiment(
     rows = _read_rows(rows_file) if rows_file.is_file() else []
     done = {(r["strategy"], r["budget_kind"], float(r["budget"]), int(r["repetition"])) for r in rows}
     warmed: set = set()
-    for s in cfg.strategies:
-        for b in cfg.budgets:
-            for rep in range(cfg.repetitions):
-                if (s.name, b.kind, float(b.value), rep) in done:
-                    continue
-                compile_seconds = 0.0
-                if b.kind == "seconds" and s.name not in warmed:
-                    # Compile before the clock starts, so a time budget is all rendering.
-                    compile_seconds = draw(scenes[s.name], 1, 0).compile_seconds
-                warmed.add(s.name)
-                seed = cfg.seed + rep
-                result = _render(draw, scenes[s.name], b, seed)
-                name = image_name(s.name, b, rep)
-                write_exr(out / name, result.image, {**result.metadata(), "strategy": s.name},
-                          extra_channels={"variance": result.variance})
-                row = {
-                    "strategy": s.name, "budget_kind": b.kind,
-                    "budget": int(b.value) if b.kind == "spp" else b.value,
-                    "repetition": rep, "seed": seed, "spp": result.spp,
-                    "render_seconds": result.render_seconds,
-                    "compile_seconds": result.compile_seconds + compile_seconds,
-                    "rays_traced": result.rays_traced, "rr_terminated": result.rr_terminated,
-                    "path_vertices": int(result.counters.get("vertices", 0)),
-                    "mse": metrics.mse(result.image, reference),
-                    "relmse": metrics.relmse(result.image, reference, cfg.eps),
-                    "mean_difference": metrics.mean_difference(result.image, reference),
-                    "image": name,
-                }
-                rows.append(row)
-                write_measurements(out, rows)
-                say(f"{s.name} {b.label} r{rep}: {result.spp} spp, relMSE {row['relmse']:.4g}, "
-                    f"{result.render_seconds:.3f} s")
+    # Repetition by repetition, the strategies side by side: the renders a paired
+    # comparison divides are taken minutes apart at most, so a machine whose speed
+    # drifts (a shared one does) moves every strategy's times alike.
+    order = [(s, b, rep) for rep in range(cfg.repetitions) for b in cfg.budgets for s in cfg.strategies]
+    for s, b, rep in order:
+        if (s.name, b.kind, float(b.value), rep) in done:
+            continue
+        compile_seconds = 0.0
+        if b.kind == "seconds" and s.name not in warmed:
+            # Compile before the clock starts, so a time budget is all rendering.
+            compile_seconds = draw(scenes[s.name], 1, 0).compile_seconds
+        warmed.add(s.name)
+        seed = cfg.seed + rep
+        result = _render(draw, scenes[s.name], b, seed)
+        name = image_name(s.name, b, rep)
+        write_exr(out / name, result.image, {**result.metadata(), "strategy": s.name},
+                  extra_channels={"variance": result.variance})
+        row = {
+            "strategy": s.name, "budget_kind": b.kind,
+            "budget": int(b.value) if b.kind == "spp" else b.value,
+            "repetition": rep, "seed": seed, "spp": result.spp,
+            "render_seconds": result.render_seconds,
+            "compile_seconds": result.compile_seconds + compile_seconds,
+            "rays_traced": result.rays_traced, "rr_terminated": result.rr_terminated,
+            "path_vertices": int(result.counters.get("vertices", 0)),
+            "mse": metrics.mse(result.image, reference),
+            "relmse": metrics.relmse(result.image, reference, cfg.eps),
+            "mean_difference": metrics.mean_difference(result.image, reference),
+            "image": name,
+        }
+        rows.append(row)
+        write_measurements(out, rows)
+        say(f"{s.name} {b.label} r{rep}: {result.spp} spp, relMSE {row['relmse']:.4g}, "
+            f"{result.render_seconds:.3f} s")
     if not (out / "measurements.csv").is_file():
         write_measurements(out, rows)
 
