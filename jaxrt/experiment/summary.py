@@ -21,7 +21,7 @@ from jaxrt.image_io.exr import read_exr
 SUMMARY_FIELDS = (
     "strategy", "budget_kind", "budget", "repetitions", "spp", "mse", "mse_se", "relmse", "relmse_se",
     "relmse_raw", "reference_noise", "relative_variance",
-    "variance_repetitions", "variance_moments", "variance_ratio", "bias", "bias_ci95",
+    "variance_repetitions", "variance_moments", "variance_ratio", "bias", "bias_ci95", "bias_ci95_moments",
     "render_seconds", "render_seconds_se", "compile_seconds", "rays_traced", "efficiency", "efficiency_se",
     "efficiency_per_mray", "path_vertices_per_sample", "rr_deaths_per_vertex", "time_to_target",
     "time_to_target_extrapolated", "slope", "slope_se",
@@ -60,6 +60,19 @@ def reference_noise(out: Path, eps: float) -> float | None:
     return float(np.mean(variance.astype(np.float64) / (ref * ref + eps)))
 
 
+def _image_mean_variance(path: Path) -> float | None:
+    """Variance of an image's mean over pixels and channels from its stored per-pixel
+    variance (pixels independent), or None without one."""
+    from jaxrt.image_io import read_exr_channels
+
+    if not path.is_file():
+        return None
+    variance = read_exr_channels(path).get("variance")
+    if variance is None or not np.isfinite(variance).all():
+        return None
+    return float(np.sum(variance.astype(np.float64)) / variance.size**2)
+
+
 def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[dict], dict]:
     """Statistics per (strategy, budget) over its repetitions, and the variance maps.
 
@@ -69,7 +82,9 @@ def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[
     measured; ``relative_variance``: the relMSE expected from each render's own
     second moments, mean of var / (ref^2 + eps); variances: pixel averages of the
     per-pixel variance of one render's mean, radiance^2; bias: mean of (image -
-    reference) with its 95% CI half-width; times in seconds, compile the largest over
+    reference) with its 95% CI half-width over the repetitions (Student's t) and
+    the reference's own error in its mean (``bias_ci95_moments``: the same from the
+    renders' second moments instead of their spread); times in seconds, compile the largest over
     repetitions; efficiency 1 / (relMSE x time) in 1/s with its standard error,
     ``efficiency_per_mray`` 1 / (relMSE x million rays traced); path vertices per
     sample and roulette deaths per vertex; time_to_target in seconds or None), and
@@ -81,6 +96,7 @@ def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[
 
     noise = reference_noise(out, cfg.eps)
     reference = read_exr(out / "reference.exr")[0].astype(np.float64) if (out / "reference.exr").is_file() else None
+    reference_mean_variance = _image_mean_variance(out / "reference.exr")
     table, maps = [], {}
     for s in cfg.strategies:
         for b in cfg.budgets:
@@ -110,6 +126,15 @@ def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[
             relmse, relmse_se = metrics.mean_and_standard_error(corrected)
             mse, mse_se = metrics.mean_and_standard_error([r["mse"] for r in mine])
             bias, bias_ci = metrics.confidence_interval95([r["mean_difference"] for r in mine])
+            # The reference's own error in its mean is in every mean difference alike.
+            ref_ci = 1.96 * math.sqrt(reference_mean_variance or 0.0)
+            bias_ci = math.hypot(bias_ci, ref_ci)
+            # Beside it, the interval from each render's own second moments (hundreds of
+            # thousands of samples each): Student's t over 2-4 repetitions is as
+            # uncertain as the spread it estimates.
+            means_var = moments.astype(np.float64).reshape(len(mine), -1)
+            mean_var = float(np.sum(means_var) / (means_var.shape[1] ** 2 * len(mine) ** 2))
+            bias_ci_moments = math.hypot(1.96 * math.sqrt(mean_var), ref_ci) if np.isfinite(mean_var) else math.nan
             time_mean, time_se = metrics.mean_and_standard_error(seconds)
             efficiency = metrics.efficiency(relmse, time_mean)
             # Delta method: relative errors of the two means add in quadrature.
@@ -128,7 +153,7 @@ def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[
                 "variance_moments": float(np.nanmean(from_moments)) if np.isfinite(from_moments).any() else math.nan,
                 "variance_ratio": metrics.variance_ratio(across, from_moments)
                 if np.isfinite(across).any() and np.isfinite(from_moments).any() else math.nan,
-                "bias": bias, "bias_ci95": bias_ci,
+                "bias": bias, "bias_ci95": bias_ci, "bias_ci95_moments": bias_ci_moments,
                 "render_seconds": time_mean, "render_seconds_se": time_se,
                 "compile_seconds": float(max(r["compile_seconds"] for r in mine)),
                 "rays_traced": float(rays.mean()),
@@ -270,8 +295,10 @@ def markdown(cfg: ExperimentConfig, table: list[dict], reference_compile_seconds
            else f"{cfg.reference['spp']} spp with `{cfg.reference['strategy']}`, seed {cfg.reference['seed']}")
         + ". Time is render wall time (compile excluded), mean +- standard error; efficiency = 1 / (relMSE x time), "
         "per Mray = 1 / (relMSE x million rays traced). "
-        "Bias is the mean of (image - reference) with its 95% confidence interval over repetitions "
-        "(the reference's own noise not included).",
+        "Bias is the mean of (image - reference) with its 95% confidence interval over repetitions (Student's t) "
+        "and the reference's own error in its mean (summary.csv's bias_ci95_moments: the interval from the renders' "
+        "second moments instead). With few repetitions sharing their seeds, every strategy's interval moves with "
+        "the same luck; the paired comparisons are the test between strategies.",
         "",
         *_noise_lines(table),
         f"Paired comparisons: each strategy against the baseline `{cfg.baseline}` over the repetitions that share "
