@@ -57,7 +57,7 @@ def _summary(folder: Path) -> list[dict]:
 def test_end_to_end_writes_every_file(tiny_run):
     for name in ("config.yaml", "meta.json", "measurements.csv", "measurements.json", "summary.csv",
                  "summary.md", "reference.exr", "relmse_vs_spp.png", "relmse_vs_time.png",
-                 "efficiency.png", "variance_maps.png", "variance_ratio_maps.png", "images.png", "paired.csv",
+                 "efficiency.png", "variance_maps.png", "variance_ratio_maps.png", "efficiency_ratio_maps.png", "images.png", "paired.csv",
                  "relmse_vs_spp.pdf", "efficiency.pdf", "variance_maps.pdf"):
         assert (tiny_run / name).is_file() and (tiny_run / name).stat().st_size > 0, name
     rows = json.loads((tiny_run / "measurements.json").read_text())

@@ -12,6 +12,9 @@ each written as PNG and as PDF (vector, for a paper).
 - ``variance_ratio_maps``: per pixel, each strategy's variance over the baseline's at
   the largest budget, on a logarithmic scale centred on 1 (blue: lower than the
   baseline).
+- ``efficiency_ratio_maps``: per pixel, each strategy's efficiency 1 / (variance x
+  time) over the baseline's at the largest budget (log scale centred on 1; red:
+  more efficient than the baseline).
 - ``images``: the reference and each strategy's first repetition at the largest
   budget at one exposure, with the crop where the strategies' variance is largest
   magnified below each.
@@ -182,6 +185,19 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
         _map_grid(plt, ratios, LogNorm(vmin=10**-span, vmax=10**span), "coolwarm",
                   "variance ratio to the baseline", f"{cfg.name}: variance against {cfg.baseline} at {budget.label}",
                   written[-1])
+        # Per pixel, efficiency against the baseline: (var_b t_b) / (var_s t_s), the
+        # variance ratio's inverse scaled by the render-time ratio (red: better).
+        seconds = {t["strategy"]: t["render_seconds"] for t in rows}
+        t_base = seconds.get(cfg.baseline, math.nan)
+        efficiency = [(f"{label.split(' / ')[0]} / {cfg.baseline}", t_base / seconds[label.split(" / ")[0]] / r)
+                      for label, r in ratios if seconds.get(label.split(" / ")[0], 0) > 0]
+        if efficiency and math.isfinite(t_base):
+            finite = np.concatenate([e[np.isfinite(e) & (e > 0)].ravel() for _, e in efficiency] or [np.array([1.0])])
+            span = max(float(np.percentile(np.abs(np.log10(finite)), 99)) if finite.size else 1.0, 0.1)
+            written.append(out / "efficiency_ratio_maps.png")
+            _map_grid(plt, efficiency, LogNorm(vmin=10**-span, vmax=10**span), "coolwarm_r",
+                      "efficiency ratio to the baseline, 1 / (variance x time)",
+                      f"{cfg.name}: per-pixel efficiency against {cfg.baseline} at {budget.label}", written[-1])
 
     grid = write_image_grid(plt, cfg, out, table, maps)
     if grid is not None:
