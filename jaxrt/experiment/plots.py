@@ -13,7 +13,7 @@ each written as PNG and as PDF (vector, for a paper).
   the largest budget, on a logarithmic scale centred on 1 (blue: lower than the
   baseline).
 - ``efficiency_ratio_maps``: per pixel, each strategy's efficiency 1 / (variance x
-  time) over the baseline's at the largest budget (log scale centred on 1; red:
+  time) over the baseline's at the largest budget (log scale centred on 1; blue:
   more efficient than the baseline).
 - ``images``: the reference and each strategy's first repetition at the largest
   budget at one exposure, with the crop where the strategies' variance is largest
@@ -186,7 +186,7 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
                   "variance ratio to the baseline", f"{cfg.name}: variance against {cfg.baseline} at {budget.label}",
                   written[-1])
         # Per pixel, efficiency against the baseline: (var_b t_b) / (var_s t_s), the
-        # variance ratio's inverse scaled by the render-time ratio (red: better).
+        # variance ratio's inverse scaled by the render-time ratio (blue: better).
         seconds = {t["strategy"]: t["render_seconds"] for t in rows}
         t_base = seconds.get(cfg.baseline, math.nan)
         efficiency = [(f"{label.split(' / ')[0]} / {cfg.baseline}", t_base / seconds[label.split(" / ")[0]] / r)
