@@ -172,32 +172,24 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
 
     base = dict(grey).get(cfg.baseline)
     if base is not None and len(grey) > 1:
-        ratios = []
+        ratios = {}
         for name, g in grey:
-            if name == cfg.baseline:
-                continue
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratios.append((f"{name} / {cfg.baseline}", np.where((base > 0) & (g > 0), g / base, np.nan)))
-        finite = np.concatenate([r[np.isfinite(r)].ravel() for _, r in ratios] or [np.array([1.0])])
-        span = float(np.percentile(np.abs(np.log10(finite)), 99)) if finite.size else 1.0
-        span = max(span, 0.1)
+            if name != cfg.baseline:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratios[name] = np.where((base > 0) & (g > 0), g / base, np.nan)
+        label = lambda name: f"{name} / {cfg.baseline}"  # noqa: E731
         written.append(out / "variance_ratio_maps.png")
-        _map_grid(plt, ratios, LogNorm(vmin=10**-span, vmax=10**span), "coolwarm",
-                  "variance ratio to the baseline", f"{cfg.name}: variance against {cfg.baseline} at {budget.label}",
-                  written[-1])
+        _ratio_grid(plt, [(label(n), r) for n, r in ratios.items()], "coolwarm", "variance ratio to the baseline",
+                    f"{cfg.name}: variance against {cfg.baseline} at {budget.label}", written[-1])
         # Per pixel, efficiency against the baseline: (var_b t_b) / (var_s t_s), the
         # variance ratio's inverse scaled by the render-time ratio (blue: better).
         seconds = {t["strategy"]: t["render_seconds"] for t in rows}
         t_base = seconds.get(cfg.baseline, math.nan)
-        efficiency = [(f"{label.split(' / ')[0]} / {cfg.baseline}", t_base / seconds[label.split(" / ")[0]] / r)
-                      for label, r in ratios if seconds.get(label.split(" / ")[0], 0) > 0]
+        efficiency = [(label(n), t_base / seconds[n] / r) for n, r in ratios.items() if seconds.get(n, 0) > 0]
         if efficiency and math.isfinite(t_base):
-            finite = np.concatenate([e[np.isfinite(e) & (e > 0)].ravel() for _, e in efficiency] or [np.array([1.0])])
-            span = max(float(np.percentile(np.abs(np.log10(finite)), 99)) if finite.size else 1.0, 0.1)
             written.append(out / "efficiency_ratio_maps.png")
-            _map_grid(plt, efficiency, LogNorm(vmin=10**-span, vmax=10**span), "coolwarm_r",
-                      "efficiency ratio to the baseline, 1 / (variance x time)",
-                      f"{cfg.name}: per-pixel efficiency against {cfg.baseline} at {budget.label}", written[-1])
+            _ratio_grid(plt, efficiency, "coolwarm_r", "efficiency ratio to the baseline, 1 / (variance x time)",
+                        f"{cfg.name}: per-pixel efficiency against {cfg.baseline} at {budget.label}", written[-1])
 
     grid = write_image_grid(plt, cfg, out, table, maps)
     if grid is not None:
@@ -288,6 +280,16 @@ def write_image_grid(plt, cfg: ExperimentConfig, out: Path, table: list[dict], m
     path = out / "images.png"
     _save(plt, fig, path)
     return path
+
+
+def _ratio_grid(plt, panels, cmap: str, label: str, title: str, path: Path) -> None:
+    """Ratio maps on one logarithmic scale centred on 1, spanning the 99th percentile
+    of their |log10| (at least 0.1)."""
+    from matplotlib.colors import LogNorm
+
+    finite = np.concatenate([r[np.isfinite(r) & (r > 0)].ravel() for _, r in panels] or [np.array([1.0])])
+    span = max(float(np.percentile(np.abs(np.log10(finite)), 99)) if finite.size else 1.0, 0.1)
+    _map_grid(plt, panels, LogNorm(vmin=10**-span, vmax=10**span), cmap, label, title, path)
 
 
 def _map_grid(plt, panels, norm, cmap: str, label: str, title: str, path: Path, floor: float | None = None) -> None:

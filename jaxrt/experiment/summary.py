@@ -40,37 +40,31 @@ PAIRED_FIELDS = (
 REFERENCE_NOISE_WARNING = 0.1
 
 
-def reference_noise(out: Path, eps: float) -> float | None:
-    """The reference's own contribution to every relMSE: mean over pixels and channels
-    of var(ref) / (ref^2 + eps), from the per-pixel variance of its mean stored in
-    ``reference.exr`` (None for a reference given as a file without one).
-
-    A render x and an independent reference r have E[(x - r)^2] = Var x + Var r +
-    bias^2, so this term inflates every measured relMSE by the same amount; it is
-    subtracted in the summary (``relmse``; ``relmse_raw`` keeps the measured mean)."""
+def read_reference(out: Path) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The run's ``reference.exr`` as float64 ``(image, variance of its pixel means)``;
+    None for a missing file, and a None variance for a reference given as a file
+    without a finite ``variance`` layer."""
     from jaxrt.image_io import read_exr, read_exr_channels
 
     path = out / "reference.exr"
     if not path.is_file():
-        return None
+        return None, None
     variance = read_exr_channels(path).get("variance")
-    if variance is None or not np.isfinite(variance).all():
-        return None
-    ref = read_exr(path)[0].astype(np.float64)
-    return float(np.mean(variance.astype(np.float64) / (ref * ref + eps)))
+    variance = variance.astype(np.float64) if variance is not None and np.isfinite(variance).all() else None
+    return read_exr(path)[0].astype(np.float64), variance
 
 
-def _image_mean_variance(path: Path) -> float | None:
-    """Variance of an image's mean over pixels and channels from its stored per-pixel
-    variance (pixels independent), or None without one."""
-    from jaxrt.image_io import read_exr_channels
+def reference_noise(reference: np.ndarray | None, variance: np.ndarray | None, eps: float) -> float | None:
+    """The reference's own contribution to every relMSE: mean over pixels and channels
+    of var(ref) / (ref^2 + eps), from the per-pixel variance of its mean (None
+    without one).
 
-    if not path.is_file():
+    A render x and an independent reference r have E[(x - r)^2] = Var x + Var r +
+    bias^2, so this term inflates every measured relMSE by the same amount; it is
+    subtracted in the summary (``relmse``; ``relmse_raw`` keeps the measured mean)."""
+    if reference is None or variance is None:
         return None
-    variance = read_exr_channels(path).get("variance")
-    if variance is None or not np.isfinite(variance).all():
-        return None
-    return float(np.sum(variance.astype(np.float64)) / variance.size**2)
+    return float(np.mean(variance / (reference * reference + eps)))
 
 
 def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[dict], dict]:
@@ -94,9 +88,11 @@ def summarize(cfg: ExperimentConfig, out: Path, rows: list[dict]) -> tuple[list[
     """
     from jaxrt.image_io import read_exr, read_exr_channels
 
-    noise = reference_noise(out, cfg.eps)
-    reference = read_exr(out / "reference.exr")[0].astype(np.float64) if (out / "reference.exr").is_file() else None
-    reference_mean_variance = _image_mean_variance(out / "reference.exr")
+    reference, reference_variance = read_reference(out)
+    noise = reference_noise(reference, reference_variance, cfg.eps)
+    # The variance of the reference's image mean (pixels independent).
+    reference_mean_variance = None if reference_variance is None else float(
+        np.sum(reference_variance) / reference_variance.size**2)
     table, maps = [], {}
     for s in cfg.strategies:
         for b in cfg.budgets:

@@ -341,13 +341,14 @@ def _pack_emitters(desc: SceneDescription, shapes: list) -> tuple[Emitters, tupl
         )
     if by_kind["envmap"]:
         e = by_kind["envmap"][0].params
+        compensation = environment_compensation(desc)
         try:
             fields["envmap"] = environment_map(
                 e["image"], convention=e["convention"], to_world=e["to_world"], scale=e["scale"],
-                compensation=environment_compensation(desc),
+                compensation=compensation,
             )
         except ValueError as err:
-            if not environment_compensation(desc):
+            if not compensation:
                 raise
             raise SceneError(f"{err}; lower env_compensation or use env_sampling: importance",
                              file=desc.file or None, key="integrator.env_compensation") from None

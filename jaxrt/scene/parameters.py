@@ -138,26 +138,22 @@ class _Builder:
                                   positive, get, put, emitter))
 
 
-def _frozen_sky(put: Callable) -> Callable:
-    """`put` for an environment whose NEE light is the tessellated sky's triangle
-    averages, computed once at load: a new value would reach only the BSDF samples
-    that escape, so it is refused (when the fit or render is traced)."""
-
-    def refuse(s, v):
-        raise JaxrtInputError(
-            "the environment's parameters cannot change under env_sampling: tessellated_average (its light for "
-            "NEE is the triangle averages computed at load); use env_sampling: tessellated or importance",
-            key="integrator.env_sampling",
-        )
-
-    return refuse
+def _refuse_frozen_sky(s, v):
+    """The `put` of an environment parameter when the NEE light is the tessellated
+    sky's triangle averages, computed once at load: a new value would reach only the
+    BSDF samples that escape, so it is refused (when the fit or render is traced)."""
+    raise JaxrtInputError(
+        "the environment's parameters cannot change under env_sampling: tessellated_average (its light for "
+        "NEE is the triangle averages computed at load); use env_sampling: tessellated or importance",
+        key="integrator.env_sampling",
+    )
 
 
 def _emitter_parameters(b: _Builder) -> None:
     desc, em = b.compiled.description, b.compiled.scene.emitters
     lights = b.compiled.scene.lights
     frozen_sky = lights is not None and lights.environment_strategy == "tessellated_average"
-    sky_put = _frozen_sky if frozen_sky else (lambda put: put)
+    sky_put = (lambda put: _refuse_frozen_sky) if frozen_sky else (lambda put: put)
     rows: dict[str, int] = {}
     for e in desc.emitters:
         row = rows.get(e.kind, 0)
