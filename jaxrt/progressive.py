@@ -23,7 +23,7 @@ import numpy as np
 from jaxrt.camera import sample_film_positions, sample_primary_rays
 from jaxrt.film.memory import check_film_fits
 from jaxrt.film.splat import accumulate, develop, develop_jax, film_channels
-from jaxrt.integrators import INTEGRATORS, path_refill
+from jaxrt.integrators import INTEGRATORS, optimal_mis, path_refill
 from jaxrt.integrators.path_refill import path_film, samples_per_call
 from jaxrt.sampling.rng import base_key
 from jaxrt.scene.compile import compile_scene
@@ -231,6 +231,7 @@ def lower_pass(compiled_scene: CompiledScene):
 
 def _empty_films(spec: SceneSpec):
     c1, c2 = film_channels(spec.camera)
+    c1 += optimal_mis.statistics_channels(spec.optimal_mis)
     n = spec.width * spec.height
     return to_device(np.zeros((n, c1), np.float32)), to_device(np.zeros((n, c2), np.float32))
 
@@ -296,19 +297,25 @@ def render(
         bar = tqdm(total=spp, unit="spp", desc="render", dynamic_ncols=True, leave=True)
     rays, rr_terminated, done, interrupted = 0, 0, 0, False
     totals: dict = {}
+    arrays = scene.scene
+    # mis: optimal solves its weights after the passes that end at these spp.
+    updates = optimal_mis.update_points(spp) if spec.optimal_mis else []
     start = time.perf_counter()
     try:
         while done < spp:
-            take = min(chunk, spp - done)
+            take = min(chunk, spp - done, *(u - done for u in updates if u > done))
             if refill:
-                total, total_sq, counters = run(scene.scene, key, jnp.int32(done), jnp.int32(take), total, total_sq)
+                total, total_sq, counters = run(arrays, key, jnp.int32(done), jnp.int32(take), total, total_sq)
             else:
-                total, total_sq, counters = run(scene.scene, key, jnp.int32(done), total, total_sq)
+                total, total_sq, counters = run(arrays, key, jnp.int32(done), total, total_sq)
             rays += int(counters["rays"])  # also waits for the pass, so timing and progress are honest
             rr_terminated += int(counters.get("rr_terminated", 0))
             for name, value in counters.items():
                 totals[name] = totals.get(name, 0) + int(value)
             done += take
+            if done in updates:
+                alpha = optimal_mis.solve_alpha(np.array(total[:, 3:]), done, spec.optimal_mis)
+                arrays = dataclasses.replace(arrays, integrator={**arrays.integrator, "mis_alpha": to_device(alpha)})
             if bar is not None:
                 elapsed = max(time.perf_counter() - start, 1e-9)
                 bar.update(take)
@@ -323,7 +330,8 @@ def render(
         if bar is not None:
             bar.close()
     render_seconds = time.perf_counter() - start
-    mean, second, variance = develop(np.asarray(total), np.asarray(total_sq), done, spec.camera)
+    total = np.asarray(total)[:, :3] if spec.optimal_mis else np.asarray(total)  # without the statistics
+    mean, second, variance = develop(total, np.asarray(total_sq), done, spec.camera)
     shape = (spec.height, spec.width, 3)
     mean, second = mean.reshape(shape), second.reshape(shape)
     if variance is not None:

@@ -22,7 +22,7 @@ ENVIRONMENT_KINDS = ("constant", "envmap", "skybox")
 INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 # Estimator strategies (jaxrt.integrators.strategies documents each).
-MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max", "one_sample")
+MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max", "one_sample", "optimal")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba", "max_albedo")
 # Light selection for next event estimation (jaxrt.lights.selection).
 SELECTION_MODES = ("power", "uniform", "uniform_emitter")

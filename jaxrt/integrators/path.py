@@ -35,6 +35,7 @@ from jax import lax
 from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max
 from jaxrt.float_error import offset_ray_origin
+from jaxrt.integrators import optimal_mis
 from jaxrt.integrators.bsdf_dispatch import eval_and_sample_bsdf, eval_bsdf, kind_order, sample_bsdf
 from jaxrt.integrators.strategies import mis_weight, survival_probability
 from jaxrt.integrators.surface import background, emitted, interaction
@@ -65,14 +66,16 @@ def stream_bounces(spec: SceneSpec) -> int:
     return (spec.max_depth + 1) * spec.nee_samples
 
 
-def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid, picked):
+def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid, picked, optimal=None):
     """NEE's second half: ``(contribution (n, 3), rays (n,))`` of the `light` sample,
     the light's radiance times the BSDF value `f` towards it, the MIS weight (against
     the BSDF's density `pdf_bsdf`; `picked`: one-sample MIS picked NEE) and
     visibility, over the sampling density (selection included), for one of the
     vertex's ``spec.nee_samples`` light samples.  The weight counts the samples as
     Veach's heuristics with sample counts do (the density of N light samples is N
-    times one's), and the estimate is divided by N: N samples average."""
+    times one's), and the estimate is divided by N: N samples average.
+    `optimal`: ``(lanes, denominator)`` of ``mis: optimal``'s first vertex, where the
+    weight is ``N p / denominator`` (:mod:`jaxrt.integrators.optimal_mis`)."""
     n = si.p.shape[0]
     if light is None:
         return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
@@ -96,6 +99,10 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
         True,
         picked,
     )
+    if optimal is not None:
+        lanes, denominator = optimal
+        continuous = lanes & (is_area | is_env | is_sphere) & (denominator > 0)
+        w = jnp.where(continuous, count * p_nee / jnp.where(continuous, denominator, 1.0), w)
     usable = valid & (p_nee > 0) & component_any(f > 0) & component_any(radiance > 0) & (w > 0)
     # Shadow ray from the side of the surface the light is on, off both surfaces.
     origin = offset_ray_origin(si.p, si.p_error, si.ng, direction)
@@ -160,9 +167,11 @@ class PathState:
     depth: jax.Array
     pixel: jax.Array
     sample: jax.Array
+    prev_ratio: jax.Array | None = None
+    mis_statistics: jax.Array | None = None
 
     @staticmethod
-    def start(origins, directions, t_min, pixels, sample, active=None, t_max=jnp.inf) -> PathState:
+    def start(origins, directions, t_min, pixels, sample, active=None, t_max=jnp.inf, optimal=0) -> PathState:
         n = origins.shape[0]
         return PathState(
             o=origins,
@@ -180,6 +189,8 @@ class PathState:
             depth=jnp.zeros(n, jnp.int32),
             pixel=pixels,
             sample=jnp.broadcast_to(jnp.asarray(sample, jnp.int32), (n,)),
+            prev_ratio=jnp.zeros((n, optimal)) if optimal else None,
+            mis_statistics=jnp.zeros((n, optimal_mis.statistics_channels(optimal))) if optimal else None,
         )
 
 
@@ -256,6 +267,22 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
     else:
         w_esc = jnp.ones(n)
+    optimal = spec.optimal_mis and table is not None and table.size > 0
+    statistics = s.mis_statistics
+    if optimal:
+        # The segment that left the first vertex by a non-delta BSDF sample: its
+        # weight is r_b, the BSDF's density over the sum of both techniques' for
+        # every light the direction meets (optimal_mis); at most the weight against
+        # the light found, which a ray on the rim of a sphere light's cone can
+        # reach although its recomputed cone test failed.
+        from_first = (s.depth == 1) & ~s.prev_delta
+        w_hit = jnp.where(from_first, jnp.minimum(s.prev_ratio[:, -1], w_hit), w_hit)
+        w_esc = jnp.where(from_first, jnp.minimum(s.prev_ratio[:, -1], w_esc), w_esc)
+        c = jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0) + jnp.where(
+            escaped[:, None], throughput * background(scene, spec, d) * w_esc[:, None], 0.0
+        )
+        b_only = optimal_mis.statistics(s.prev_ratio, c).at[:, : -3 * spec.optimal_mis].set(0.0)
+        statistics = statistics + jnp.where((active & (s.depth == 1))[:, None], b_only, 0.0)
     radiance = radiance + jnp.where(escaped[:, None], throughput * background(scene, spec, d) * w_esc[:, None], 0.0)
     # This vertex is the end of segment depth + 1; it can add a further segment only
     # below the depth limit.
@@ -289,13 +316,52 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         (f_light, pdf_light), bs = eval_and_sample_bsdf(
             scene, spec, si.material, si.uv, wi_local, wo_light, u_lobe, u_dir, order
         )
-    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on, picked_nee)
+    optimal = optimal and light is not None
+    if optimal:
+        # mis: optimal's first vertex: every sample's ratios r, its statistics, and
+        # the control terms alpha . r (optimal_mis).
+        first = go_on & (s.depth == 0)
+        alpha = scene.integrator["mis_alpha"][s.pixel]  # (n, K, 3)
+        control = jnp.sum(alpha, axis=1)
+
+        def sample_terms(r, c):
+            nonlocal statistics, control
+            statistics = statistics + jnp.where(first[:, None], optimal_mis.statistics(r, c), 0.0)
+            control = control - optimal_mis.control(alpha, r)
+
+        def light_ratio(sample, pdf_b):
+            own = sample.pmf * lax.stop_gradient(sample.density)
+            densities = optimal_mis.slot_densities(scene, spec, si.p, sample.direction)
+            continuous = sample.is_area | sample.is_env | sample.is_sphere
+            column = optimal_mis.continuous_column(table, sample)
+            r, denominator = optimal_mis.ratios(
+                scene, spec, si.p, densities, pdf_b, "light", continuous & (own > 0), own, continuous & ~(own > 0), column
+            )
+            return (first, denominator), r
+
+    weighting, r = light_ratio(light, pdf_light) if optimal else (None, None)
+    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on, picked_nee, weighting)
+    if optimal:
+        sample_terms(r, nee)
     for j in range(1, spec.nee_samples if light is not None else 1):
         more = sample_light(scene, spec, si_f, streams, s.sample, vertex + j * (spec.max_depth + 1), s.pixel)
         f_more, pdf_more = eval_bsdf(scene, spec, si.material, si.uv, wi_local, to_local(more.direction, ns), order)
-        nee_j, shadow_j = _nee(scene, spec, trace, si_f, more, f_more, pdf_more, go_on, picked_nee)
+        weighting, r = light_ratio(more, pdf_more) if optimal else (None, None)
+        nee_j, shadow_j = _nee(scene, spec, trace, si_f, more, f_more, pdf_more, go_on, picked_nee, weighting)
+        if optimal:
+            sample_terms(r, nee_j)
         nee, shadow = nee + nee_j, shadow + shadow_j
     radiance = radiance + throughput * nee
+    prev_ratio = s.prev_ratio
+    if optimal:
+        # The BSDF sample's ratios: its contribution c is found by the next segment.
+        wo_bsdf = to_world(bs.wo, ns)
+        continuous = ~bs.delta & (bs.pdf > 0)
+        densities = optimal_mis.slot_densities(scene, spec, si.p, wo_bsdf)
+        r, _ = optimal_mis.ratios(scene, spec, si.p, densities, lax.stop_gradient(bs.pdf), "bsdf", continuous)
+        sample_terms(r, jnp.zeros_like(nee))
+        radiance = radiance + jnp.where(first[:, None], throughput * control, 0.0)
+        prev_ratio = jnp.where(first[:, None], r, prev_ratio)
     rays = rays + jnp.sum(shadow)
 
     wo = to_world(bs.wo, ns)
@@ -327,6 +393,8 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         prev_picked_bsdf=~picked_nee,
         eta_scale=eta_scale,
         depth=vertex,
+        prev_ratio=prev_ratio,
+        mis_statistics=statistics,
     )
     return state, rays, rr_dead
 
@@ -347,7 +415,8 @@ def path_radiance(scene: Scene, spec: SceneSpec, key, sample, pixels, origins, d
         return state, rays + r, rr_dead + d
 
     t_max = primary_t_max(scene.camera, directions)
-    carry = (PathState.start(origins, directions, t_min, pixels, sample, t_max=t_max), jnp.int32(0), jnp.int32(0))
+    start = PathState.start(origins, directions, t_min, pixels, sample, t_max=t_max, optimal=spec.optimal_mis)
+    carry = (start, jnp.int32(0), jnp.int32(0))
     # Under reverse-mode AD each vertex is recomputed rather than stored (its inputs
     # are the only residuals kept), so gradient memory grows with depth by one state.
     state, rays, rr_dead = lax.fori_loop(0, spec.max_depth, jax.checkpoint(vertex), carry)

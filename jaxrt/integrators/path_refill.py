@@ -40,6 +40,7 @@ from jax import lax
 from jaxrt.bvh.query import closest_hit, occluded
 from jaxrt.camera import primary_t_max, sample_film_positions, sample_primary_rays
 from jaxrt.film.splat import UNROLLED_SPLAT_REACH, accumulate, film_channels, filter_weight
+from jaxrt.integrators.optimal_mis import statistics_channels
 from jaxrt.integrators.path import PathState, Tracer, path_vertex, stream_bounces
 from jaxrt.sampling.rng import Streams
 from jaxrt.scene.types import Scene, SceneSpec
@@ -220,7 +221,9 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
         pixel = item % n_pix
         sample = sample0 + item // n_pix
         o, d, t_min = sample_primary_rays(scene.camera, spec.camera, spec.width, key, sample, pixel)
-        return PathState.start(o, d, t_min, pixel, sample, active=live, t_max=primary_t_max(scene.camera, d))
+        return PathState.start(
+            o, d, t_min, pixel, sample, active=live, t_max=primary_t_max(scene.camera, d), optimal=spec.optimal_mis
+        )
 
     splat = spec.camera.filter_method == "splat"
 
@@ -238,6 +241,11 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
             # film holds the estimates by work item until the loop is done.
             item = (state.sample - sample0) * n_pix + state.pixel - first
             film = film.at[jnp.where(ended, item, film.shape[0])].set(state.radiance, mode="drop")
+        elif spec.optimal_mis:
+            # The optimal MIS weights' statistics ride in the first film's last channels.
+            at = jnp.where(ended, state.pixel, n_pix)
+            film = film.at[at].add(jnp.concatenate([state.radiance, state.mis_statistics], axis=-1), mode="drop")
+            film_sq = film_sq.at[at].add(state.radiance * state.radiance, mode="drop")
         else:
             film, film_sq = accumulate(
                 scene.camera, spec.camera, film, film_sq, state.pixel, None, state.radiance, ended
@@ -258,6 +266,7 @@ def _film_loop(scene: Scene, spec: SceneSpec, key, sample0, first, count, slots:
         zeros1 = jnp.zeros((_splat_buffer_size(max_count), 3), jnp.float32)
         zeros2 = jnp.zeros((0, c2), jnp.float32)
     else:
+        c1 += statistics_channels(spec.optimal_mis)
         zeros1, zeros2 = jnp.zeros((n_pix, c1), jnp.float32), jnp.zeros((n_pix, c2), jnp.float32)
     carry = (fresh(lane, lane < count), zeros1, zeros2, jnp.int32(slots), i0, i0, i0, i0)
     tail = PATH_TAIL_SLOTS if spec.max_depth > TAIL_MIN_DEPTH else 0

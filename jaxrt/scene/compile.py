@@ -19,6 +19,7 @@ from jaxrt.bvh.traverse import bvh_from_triangles
 from jaxrt.bvh.triangle_list import MAX_TRIANGLES, triangle_list
 from jaxrt.camera import camera_from_desc
 from jaxrt.errors import SceneError
+from jaxrt.integrators import optimal_mis
 from jaxrt.lights import build_light_table
 from jaxrt.lights.cubemap import cube_map
 from jaxrt.lights.envmap import environment_map
@@ -178,6 +179,14 @@ def compile_scene(
             environment_strategy=environment_strategy(desc) or "uniform",
         )
         scene = dataclasses.replace(scene, lights=lights)
+        if desc.integrator.params["mis"] == "optimal":
+            reason = optimal_mis.check_supported(desc, lights, camera_spec)
+            if reason is not None:
+                raise SceneError(f"mis: optimal {reason}", file=desc.file or None, key="integrator.mis")
+            # Each pixel's optimal weights, solved by the render between passes (0: balance).
+            k = optimal_mis.components(lights)
+            alpha = to_device(np.zeros((camera_spec.width * camera_spec.height, k, 3), np.float32))
+            scene = dataclasses.replace(scene, integrator={**scene.integrator, "mis_alpha": alpha})
     spec = SceneSpec(
         material_kinds=kinds,
         emitter_kinds=tuple(k for k, _ in counts),
@@ -194,6 +203,7 @@ def compile_scene(
         n_disks=len(analytic_disks),
         material_choices=choices,
         nee_samples=int(desc.integrator.params.get("nee_samples", 1)),
+        optimal_mis=optimal_mis.components(scene.lights) if desc.integrator.params.get("mis") == "optimal" else 0,
     )
     if desc.integrator.kind == "path":
         check_supported(spec.material_kinds)
@@ -208,7 +218,9 @@ def _integrator_arrays(desc: SceneDescription) -> tuple[dict, int]:
         arrays = {k: to_device(v, jnp.float32) for k, v in params.items() if isinstance(v, (int, float))}
         return arrays, 0
     arrays = {
-        "mis": to_device(MIS_MODES.index(params["mis"]), jnp.int32),
+        # Optimal MIS weights the first vertex by its own code (SceneSpec.optimal_mis)
+        # and every later one by the balance heuristic.
+        "mis": to_device(MIS_MODES.index("balance" if params["mis"] == "optimal" else params["mis"]), jnp.int32),
         "mis_beta": to_device(params["mis_beta"], jnp.float32),
         "rr": to_device(RR_MODES.index(params["rr"]), jnp.int32),
         "rr_p": to_device(params["rr_p"], jnp.float32),

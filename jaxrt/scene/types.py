@@ -54,6 +54,8 @@ class SceneSpec:
     # (jaxrt.materials.shared_choices).
     material_choices: tuple[tuple[str, str, bool | int], ...] = ()
     nee_samples: int = 1  # light samples per path vertex (path integrator; unrolled)
+    # mis: optimal's techniques with a weight each, K (jaxrt.integrators.optimal_mis); 0: off.
+    optimal_mis: int = 0
 
     @property
     def width(self) -> int:
