@@ -31,6 +31,7 @@ KEPT = ROOT / "experiments" / "results" / "runs"
 RUNS = {
     "mis-veach": ("mis-veach", []),
     "mis-sample-counts": ("mis-sample-counts", []),
+    "mis-optimal": ("mis-optimal", []),
     "rr-survival": ("rr-survival", []),
     "env-sampling": ("env-sampling", []),
     "env-compensation": ("env-compensation", []),
