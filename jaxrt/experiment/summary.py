@@ -343,12 +343,17 @@ def markdown(cfg: ExperimentConfig, table: list[dict], reference_compile_seconds
         lines += [f"| {name} | {_fmt(v[0])} +- {_fmt(v[1], 2)} |" for name, v in slopes.items()]
         lines.append("")
     compile_s = max((t["compile_seconds"] for t in table), default=0.0)
+    # (Over half a second: a program read back from the disk cache costs a few tenths.)
+    own = [t["strategy"] for t in table if t["compile_seconds"] > 0.5 and t["strategy"] != cfg.reference.get("strategy")]
     if reference_compile_seconds:
-        # Strategies differ only in data, so the reference render compiles the program
-        # that every measured render then reuses.
-        lines.append(f"Compile time: {reference_compile_seconds:.2f} s, once, for the reference render; every "
-                     "strategy shares that program (a measured render's largest compile time: "
-                     f"{compile_s:.2f} s). Compile time is reported apart from render time.")
+        # Strategies that differ only in data reuse the reference render's program; a
+        # strategy that changes the program's structure (nee_samples, mis: optimal)
+        # compiles its own, once.
+        shared = ("every strategy shares that program" if not own else
+                  f"{', '.join(dict.fromkeys(own))} compiled a program of its own")
+        lines.append(f"Compile time: {reference_compile_seconds:.2f} s, once, for the reference render; {shared} "
+                     f"(a measured render's largest compile time: {compile_s:.2f} s). Compile time is reported "
+                     "apart from render time.")
     else:
         lines.append(f"Largest compile time of a render: {compile_s:.2f} s (reported apart from render time).")
     return "\n".join(lines) + "\n"
