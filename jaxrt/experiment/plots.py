@@ -26,6 +26,7 @@ each written as PNG and as PDF (vector, for a paper).
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -306,6 +307,9 @@ def _map_grid(plt, panels, norm, cmap: str, label: str, title: str, path: Path, 
         image = ax.imshow(g if floor is None else np.clip(g, floor, None), norm=norm, cmap=cmap, interpolation="nearest")
         ax.set_title(name, fontsize="small")
     if image is not None:
-        fig.colorbar(image, ax=axes.ravel().tolist(), label=label, shrink=0.9)
+        # A wide film makes a short bar: wrap its label to the bar's height.
+        height = size * rows * h / w + 0.6
+        wrapped = textwrap.fill(label, max(16, int(height * 9)))
+        fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.9).set_label(wrapped, fontsize="small")
     fig.suptitle(title, fontsize="medium")
     _save(plt, fig, path)
