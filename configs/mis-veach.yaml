@@ -7,6 +7,8 @@ description: >
   sharp plates and large lights, and the heuristics should keep the better of the
   two everywhere (variance_maps.png).  one_sample is the lecture's "pick a
   technique at random" (one-sample MIS with the balance heuristic).
+  technique_images.png splits the balance and power heuristics' renders into
+  each technique's weighted contribution (Veach 1997, fig. 9.2).
 scene: ../scenes/veach-mis.yaml
 film: {width: 160, height: 90}
 spp: [4, 16, 64]
@@ -23,4 +25,5 @@ strategies:
   - {name: power, mis: power, mis_beta: 2}
   - {name: max, mis: max}
   - {name: one_sample, mis: one_sample}
+technique_images: [balance, power]
 target_relmse: 0.05

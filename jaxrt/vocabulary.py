@@ -11,6 +11,7 @@ __all__ = [
     "INTEGRATOR_KINDS",
     "MATERIAL_KINDS",
     "MIS_MODES",
+    "MIS_TECHNIQUES",
     "RR_MODES",
     "SELECTION_MODES",
 ]
@@ -23,6 +24,8 @@ INTEGRATOR_KINDS = ("ao", "normals", "path")
 
 # Estimator strategies (jaxrt.integrators.strategies documents each).
 MIS_MODES = ("bsdf", "nee", "uniform", "balance", "power", "max", "one_sample", "optimal")
+# Which techniques' MIS-weighted contributions a render keeps (Veach's per-technique images).
+MIS_TECHNIQUES = ("all", "nee", "bsdf")
 RR_MODES = ("off", "fixed", "albedo", "throughput", "pbrt", "mitsuba", "max_albedo")
 # Light selection for next event estimation (jaxrt.lights.selection).
 SELECTION_MODES = ("power", "uniform", "uniform_emitter")

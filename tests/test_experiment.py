@@ -213,6 +213,8 @@ def test_time_to_target_interpolates_log_log():
         ({"spp": [-4]}, r"spp\[0\]: expected an integer >= 1"),
         ({"scene": "no/such/scene.yaml"}, r"scene: scene file does not exist"),
         ({"colour": 1}, r"colour: unknown key"),
+        ({"technique_images": ["nope"]}, r"technique_images\[0\]: expected one of the strategy names"),
+        ({"technique_images": "power"}, r"technique_images: expected a list of strategy names"),
     ],
 )
 def test_bad_configs_fail_before_rendering(monkeypatch, change, message):

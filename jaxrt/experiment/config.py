@@ -33,12 +33,12 @@ from jaxrt.limits import MAX_SEED
 #: Top-level keys of an experiment config.
 CONFIG_KEYS = (
     "name", "description", "scene", "film", "spp", "seconds", "repetitions", "seed",
-    "reference", "eps", "strategies", "target_relmse", "baseline",
+    "reference", "eps", "strategies", "target_relmse", "baseline", "technique_images",
 )
 #: Keys of the path integrator that a strategy may set (docs/scene-format.md).
 STRATEGY_KEYS = (
     "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling",
-    "env_compensation", "nee_samples",
+    "env_compensation", "nee_samples", "technique",
 )
 
 _NAME = re.compile(r"[A-Za-z0-9._=+-]+")
@@ -77,6 +77,11 @@ def image_name(strategy: str, budget: Budget, repetition: int) -> str:
     return f"images/{strategy}_{budget.label}_r{repetition}.exr"
 
 
+def technique_image_name(strategy: str, technique: str) -> str:
+    """Path of a strategy's per-technique image (`technique` nee or bsdf) in the results folder."""
+    return f"images/technique_{strategy}_{technique}.exr"
+
+
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
     """A validated experiment.
@@ -108,6 +113,7 @@ class ExperimentConfig:
     strategies: list
     resolved: dict
     baseline: str = ""
+    technique_images: tuple = ()
 
 
 # --------------------------------------------------------------------------------------
@@ -290,6 +296,19 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
     if baseline not in names:
         raise r.error("baseline", f"expected one of the strategy names {', '.join(names)}, got {baseline!r}")
 
+    techniques = raw.get("technique_images", [])
+    if not isinstance(techniques, list) or not all(isinstance(t, str) for t in techniques):
+        raise r.error("technique_images", f"expected a list of strategy names, got {techniques!r}")
+    techniques = [first_of.get(t, t) if t not in names else t for t in techniques]
+    for i, t in enumerate(techniques):
+        if t not in names:
+            raise r.error(f"technique_images[{i}]", f"expected one of the strategy names {', '.join(names)}, got {t!r}")
+        mis = next(s for s in strategies if s.name == t).integrator.get("mis")
+        if mis == "optimal" or "technique" in next(s for s in strategies if s.name == t).integrator:
+            raise r.error(f"technique_images[{i}]", f"'{t}' cannot be split by technique (mis: optimal, or a technique set)")
+    if techniques and kind != "spp":
+        raise r.error("technique_images", "needs spp budgets (the images are rendered at the largest)")
+
     ref = r.mapping(raw.get("reference", {"spp": 256}), "reference", ("spp", "seed", "strategy", "file"))
     if "file" in ref:
         if set(ref) != {"file"}:
@@ -323,11 +342,12 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
         **({"target_relmse": target} if target is not None else {}),
         # Only when given: folders of runs from before the key existed still resume.
         **({"baseline": baseline} if "baseline" in raw else {}),
+        **({"technique_images": techniques} if techniques else {}),
     }
     return ExperimentConfig(
         name=name, file=file, scene=scene, width=width, height=height, budgets=budgets,
         repetitions=repetitions, seed=seed, reference=reference, eps=eps, target_relmse=target,
-        strategies=strategies, resolved=resolved, baseline=baseline,
+        strategies=strategies, resolved=resolved, baseline=baseline, technique_images=tuple(techniques),
     )
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxrt.experiment.config import ExperimentConfig, image_name
+from jaxrt.experiment.config import ExperimentConfig, image_name, technique_image_name
 
 
 def _pyplot():
@@ -195,6 +195,9 @@ def write_plots(cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict)
     grid = write_image_grid(plt, cfg, out, table, maps)
     if grid is not None:
         written.append(grid)
+    techniques = write_technique_images(plt, cfg, out)
+    if techniques is not None:
+        written.append(techniques)
 
     for key, label in SWEPT_KEYS.items():
         sweep = parameter_sweep(cfg, key)
@@ -313,3 +316,36 @@ def _map_grid(plt, panels, norm, cmap: str, label: str, title: str, path: Path, 
         fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.9).set_label(wrapped, fontsize="small")
     fig.suptitle(title, fontsize="medium")
     _save(plt, fig, path)
+
+
+def write_technique_images(plt, cfg: ExperimentConfig, out: Path) -> Path | None:
+    """``technique_images``: Veach's figure, each strategy of ``technique_images``
+    split into the MIS-weighted contributions of light sampling and of BSDF
+    sampling (emitters seen directly are in neither), at one exposure (the
+    reference's 99th percentile is white)."""
+    from jaxrt.image_io import read_exr
+    from jaxrt.image_io.transfer import encode_srgb
+
+    files = [(n, [out / technique_image_name(n, t) for t in ("nee", "bsdf")]) for n in cfg.technique_images]
+    files = [(n, f) for n, f in files if all(x.is_file() for x in f)]
+    reference_file = out / "reference.exr"
+    if not files or not reference_file.is_file():
+        return None
+    white = max(float(np.percentile(read_exr(reference_file)[0], 99)), 1e-12)
+    show = lambda img: np.clip(encode_srgb(np.clip(img / white, 0.0, 1.0)), 0.0, 1.0)  # noqa: E731
+    first = read_exr(files[0][1][0])[0]
+    h, w = first.shape[:2]
+    size = 2.8
+    fig, axes = plt.subplots(len(files), 2, figsize=(2 * size, len(files) * size * h / w + 0.7), squeeze=False,
+                             layout="constrained")
+    for row, (name, (nee, bsdf)) in enumerate(files):
+        for col, (label, f) in enumerate((("light sampling", nee), ("BSDF sampling", bsdf))):
+            ax = axes[row, col]
+            ax.imshow(show(read_exr(f)[0]), interpolation="nearest")
+            ax.set_title(f"{name}: {label}", fontsize="small")
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.suptitle(f"{cfg.name}: each technique's weighted contribution at {cfg.budgets[-1].label} spp", fontsize="medium")
+    path = out / "technique_images.png"
+    _save(plt, fig, path)
+    return path

@@ -28,7 +28,7 @@ from jaxrt._version import __version__
 from jaxrt.api import load_scene
 from jaxrt.errors import JaxrtInputError
 from jaxrt.experiment import metrics
-from jaxrt.experiment.config import Budget, ExperimentConfig, image_name, load_config
+from jaxrt.experiment.config import Budget, ExperimentConfig, image_name, load_config, technique_image_name
 from jaxrt.experiment.plots import write_plots
 from jaxrt.experiment.summary import summarize, write_summary
 from jaxrt.image_io import read_exr, write_exr
@@ -49,7 +49,7 @@ def variance_name(strategy: str, budget: Budget) -> str:
 
 #: Config keys that change only the summary, not a render: a folder resumes under
 #: new values of them (and its config.yaml takes them).
-SUMMARY_ONLY = ("description", "baseline", "target_relmse")
+SUMMARY_ONLY = ("description", "baseline", "target_relmse", "technique_images")  # (the last adds renders, changes none)
 
 
 def _write_atomically(path: Path, text: str) -> None:
@@ -257,6 +257,19 @@ def run_experiment(
             f"{result.render_seconds:.3f} s")
     if not (out / "measurements.csv").is_file():
         write_measurements(out, rows)
+    by_name = {s.name: s for s in cfg.strategies}
+    for name in cfg.technique_images:
+        for technique in ("nee", "bsdf"):
+            file = out / technique_image_name(name, technique)
+            if file.is_file():
+                continue
+            overrides = {**by_name[name].overrides(), "integrator.technique": technique}
+            scene = load_scene(cfg.scene, width=cfg.width, height=cfg.height, overrides=overrides)
+            result = draw(scene, int(cfg.budgets[-1].value), cfg.seed)
+            if result.interrupted:
+                raise KeyboardInterrupt
+            write_exr(file, result.image, {**result.metadata(), "strategy": name, "technique": technique})
+            say(f"{name}: the {technique} technique's weighted part at {cfg.budgets[-1].label} spp")
 
 
     table, maps = summarize(cfg, out, rows)

@@ -50,6 +50,7 @@ from jaxrt.sampling.rng import Purpose, Streams
 from jaxrt.sampling.warp import to_local, to_world
 from jaxrt.scene.types import Scene, SceneSpec
 from jaxrt.vecmath import component_any, dot
+from jaxrt.vocabulary import MIS_TECHNIQUES
 from jaxrt.xla.fusion import materialize
 
 # Shadow rays stop this fraction short of the light so they do not hit it.  For area
@@ -57,6 +58,7 @@ from jaxrt.xla.fusion import materialize
 # is moved off the shading point), which matters far from the world origin, where a
 # sampled light point can lie millimetres behind its triangle.
 _SHADOW_SHORTEN = 1.0 - 2.0**-12
+_ALL, _NEE_ONLY, _BSDF_ONLY = (MIS_TECHNIQUES.index(t) for t in ("all", "nee", "bsdf"))
 
 
 def stream_bounces(spec: SceneSpec) -> int:
@@ -255,6 +257,11 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         w_hit = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_hit)
     else:
         w_hit = jnp.ones(n)
+    # Veach's per-technique images (integrator.technique): emission seen by the camera
+    # belongs to neither technique, the rest found by a BSDF-sampled ray to BSDF sampling.
+    technique = params["technique"]
+    keep_found = jnp.where(s.depth == 0, technique == _ALL, technique != _NEE_ONLY)
+    w_hit = jnp.where(keep_found, w_hit, 0.0)
     radiance = radiance + jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
     if table is not None and table.n_environment:
         p_env = (
@@ -267,6 +274,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         w_esc = jnp.where((s.depth == 0) | s.prev_delta, 1.0, w_esc)
     else:
         w_esc = jnp.ones(n)
+    w_esc = jnp.where(keep_found, w_esc, 0.0)
     optimal = spec.optimal_mis and table is not None and table.size > 0
     statistics = s.mis_statistics
     if optimal:
@@ -351,7 +359,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         if optimal:
             sample_terms(r, nee_j)
         nee, shadow = nee + nee_j, shadow + shadow_j
-    radiance = radiance + throughput * nee
+    radiance = radiance + throughput * jnp.where(technique == _BSDF_ONLY, 0.0, nee)
     prev_ratio = s.prev_ratio
     if optimal:
         # The BSDF sample's ratios: its contribution c is found by the next segment.

@@ -30,7 +30,7 @@ from jaxrt.lights.tessellated_sky import tessellated_sky_sampler
 from jaxrt.materials import pack_materials, shared_choices
 from jaxrt.scene.description import SceneDescription
 from jaxrt.scene.types import CompiledScene, Emitters, Geometry, Scene, SceneSpec
-from jaxrt.vocabulary import EMITTER_KINDS, ENVIRONMENT_KINDS, MIS_MODES, RR_MODES
+from jaxrt.vocabulary import EMITTER_KINDS, ENVIRONMENT_KINDS, MIS_MODES, MIS_TECHNIQUES, RR_MODES
 from jaxrt.xla.upload import to_device
 
 ACCELERATORS = ("auto", "bvh", "list")
@@ -222,6 +222,7 @@ def _integrator_arrays(desc: SceneDescription) -> tuple[dict, int]:
         # and every later one by the balance heuristic.
         "mis": to_device(MIS_MODES.index("balance" if params["mis"] == "optimal" else params["mis"]), jnp.int32),
         "mis_beta": to_device(params["mis_beta"], jnp.float32),
+        "technique": to_device(MIS_TECHNIQUES.index(params.get("technique", "all")), jnp.int32),
         "rr": to_device(RR_MODES.index(params["rr"]), jnp.int32),
         "rr_p": to_device(params["rr_p"], jnp.float32),
         "rr_depth": to_device(params["rr_depth"], jnp.int32),

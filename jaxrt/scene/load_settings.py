@@ -13,7 +13,7 @@ from jaxrt.limits import MAX_INT32, MAX_SPLAT_STDDEV
 from jaxrt.scene.description import CameraDesc, FilmDesc, IntegratorDesc
 from jaxrt.scene.fields import _choice, _Ctx, _describe, _int, _mapping, _number
 from jaxrt.scene.transform_ops import _transform, _transform_op
-from jaxrt.vocabulary import ENV_SAMPLING_MODES, INTEGRATOR_KINDS, MIS_MODES, RR_MODES, SELECTION_MODES
+from jaxrt.vocabulary import ENV_SAMPLING_MODES, INTEGRATOR_KINDS, MIS_MODES, MIS_TECHNIQUES, RR_MODES, SELECTION_MODES
 
 CAMERA_KEYS = ("type", "fov", "fov_axis", "near_clip", "far_clip", "transform", "look_at")
 THINLENS_KEYS = ("aperture_radius", "focus_distance", "aperture")
@@ -119,7 +119,7 @@ INTEGRATOR_KEYS = {
     "ao": ("type", "distance"),
     "path": (
         "type", "max_depth", "mis", "mis_beta", "rr", "rr_p", "rr_depth", "light_selection", "env_sampling",
-        "env_compensation", "nee_samples",
+        "env_compensation", "nee_samples", "technique",
     ),
     "normals": ("type",),
 }
@@ -149,9 +149,16 @@ def parse_integrator(ctx: _Ctx, v: Any) -> IntegratorDesc:
                 "integrator.env_compensation",
                 f"applies only with env_sampling: compensated (this integrator's is {env_sampling})",
             )
+        technique = _choice(ctx, v.get("technique", "all"), "integrator.technique", MIS_TECHNIQUES)
+        if technique != "all" and v.get("mis") == "optimal":
+            raise ctx.error(
+                "integrator.technique",
+                "applies to the MIS heuristics, not mis: optimal (its control terms belong to neither technique)",
+            )
         return IntegratorDesc(
             "path",
             {
+                "technique": technique,
                 "max_depth": _int(ctx, v.get("max_depth", 8), "integrator.max_depth", lo=1, hi=1024),
                 # Unrolled in the program: each one is a light sample, a BSDF
                 # evaluation and a shadow ray more per vertex.
