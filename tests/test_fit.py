@@ -102,7 +102,12 @@ def test_gauss_newton_recovers_point_light_position_and_intensity(fitted):
     spps = [h["spp"] for h in result.history]
     assert spps[0] == 4 and spps[-1] == 64 and spps == sorted(spps)
     losses = [h["loss"] for h in result.history if h["spp"] == 4]
-    assert losses == sorted(losses, reverse=True)  # Gauss-Newton's accepted points only improve here
+    # Gauss-Newton's accepted points only improve here.  Once converged, successive
+    # losses differ only by the float32 rounding of the loss's sum (about 1e-7
+    # relative), which goes either way: an exact order failed on a 1.5e-7 rise
+    # after a change of one ulp in the renderer.  A real worsening is far larger.
+    assert all(b <= a * (1 + 1e-6) for a, b in zip(losses, losses[1:])), losses
+    assert losses[-1] < 0.1 * losses[0]
 
 
 def test_the_step_is_traced_and_compiled_for_the_first_step_only(fitted):
