@@ -131,6 +131,35 @@ def test_learned_alpha_stays_unbiased(mixed):
     _assert_agree((r.image.astype(np.float64), r.variance.astype(np.float64)), reference, "learned")
 
 
+def test_zero_alpha_is_the_balance_heuristic_where_one_light_hides_another():
+    """With alpha = 0 the estimator is the balance heuristic's, sample for sample,
+    also where a small light hangs below a large one: a light sample of the large
+    light behind it is blocked and adds nothing, so contributions are weighted
+    against the light a sample reaches, not against every light the direction
+    crosses (which biased them)."""
+    def scene(mis):
+        return {
+            "camera": {"fov": 60, "look_at": {"origin": [0, 1.0, 2.5], "target": [0, 0, 0], "up": [0, 1, 0]}},
+            "film": {"width": 12, "height": 12, "spp": 8},
+            "integrator": {"type": "path", "mis": mis, "rr": "off", "max_depth": 2},
+            "materials": {"white": {"type": "diffuse", "reflectance": 0.6}, "black": {"type": "diffuse", "reflectance": 0.0}},
+            "shapes": [
+                {"type": "rectangle", "material": "white", "transform": [{"scale": 2}, {"rotate": {"axis": [1, 0, 0], "angle": -90}}]},
+                {"type": "rectangle", "material": "black", "emitter": {"type": "area", "radiance": 2.0},
+                 "transform": [{"scale": 0.8}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0, 1.5, 0]}]},
+                {"type": "rectangle", "material": "black", "emitter": {"type": "area", "radiance": 5.0},
+                 "transform": [{"scale": 0.25}, {"rotate": {"axis": [1, 0, 0], "angle": 90}}, {"translate": [0.1, 1.0, 0]}]},
+            ],
+            "emitters": [],
+        }
+
+    optimal, balance = jaxrt.load_scene(scene("optimal")), jaxrt.load_scene(scene("balance"))
+    a, _ = _moments(optimal.scene, optimal.spec, 7, 8)
+    b, _ = _moments(balance.scene, balance.spec, 7, 8)
+    assert b.max() > 0
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
+
+
 def test_combination_of_densities_has_no_variance():
     albedo = 0.3
     cs = jaxrt.load_scene(_cube(albedo))
@@ -206,8 +235,8 @@ def test_unsupported_scenes_are_refused():
         jaxrt.load_scene(desc)
     table = types.SimpleNamespace(n_area_disks=0, n_area=70, n_sphere=0, n_environment=0, environment_strategy="uniform")
     camera = types.SimpleNamespace(filter_method="importance")
-    assert "at most 64" in optimal_mis.check_supported(None, table, camera)
+    assert "at most 64" in optimal_mis.check_supported(table, camera)
     table.n_area, table.n_environment, table.environment_strategy = 2, 1, "tessellated"
-    assert "tessellated" in optimal_mis.check_supported(None, table, camera)
+    assert "tessellated" in optimal_mis.check_supported(table, camera)
     table.environment_strategy, table.n_area_disks = "importance", 1
-    assert "disk" in optimal_mis.check_supported(None, table, camera)
+    assert "disk" in optimal_mis.check_supported(table, camera)

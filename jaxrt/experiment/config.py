@@ -300,11 +300,11 @@ def load_config(source: str | Path | Mapping, overrides: Iterable = ()) -> Exper
     if not isinstance(techniques, list) or not all(isinstance(t, str) for t in techniques):
         raise r.error("technique_images", f"expected a list of strategy names, got {techniques!r}")
     techniques = [first_of.get(t, t) if t not in names else t for t in techniques]
+    by_name = {s.name: s.integrator for s in strategies}
     for i, t in enumerate(techniques):
         if t not in names:
             raise r.error(f"technique_images[{i}]", f"expected one of the strategy names {', '.join(names)}, got {t!r}")
-        mis = next(s for s in strategies if s.name == t).integrator.get("mis")
-        if mis == "optimal" or "technique" in next(s for s in strategies if s.name == t).integrator:
+        if by_name[t].get("mis") == "optimal" or "technique" in by_name[t]:
             raise r.error(f"technique_images[{i}]", f"'{t}' cannot be split by technique (mis: optimal, or a technique set)")
     if techniques and kind != "spp":
         raise r.error("technique_images", "needs spp budgets (the images are rendered at the largest)")

@@ -242,12 +242,21 @@ def crop_window(relative_variance: np.ndarray, fraction: float = 0.25) -> tuple[
     return int(y0), int(y0 + ch), int(x0), int(x0 + cw)
 
 
+def _exposure(reference: np.ndarray):
+    """The display of linear images at one exposure for all: the reference's 99th
+    percentile maps to white (a small light seen directly stays above it, the lit
+    scene keeps its tones), then sRGB."""
+    from jaxrt.image_io.transfer import encode_srgb
+
+    white = max(float(np.percentile(reference, 99)), 1e-12)
+    return lambda img: np.clip(encode_srgb(np.clip(img / white, 0.0, 1.0)), 0.0, 1.0)
+
+
 def write_image_grid(plt, cfg: ExperimentConfig, out: Path, table: list[dict], maps: dict) -> Path | None:
     """``images``: the reference and each strategy's first repetition at the largest
     budget, sRGB at one exposure, and below each the same crop magnified: the
     window where the strategies' summed relative variance is largest."""
     from jaxrt.image_io import read_exr
-    from jaxrt.image_io.transfer import encode_srgb
 
     rows, budget = _largest_budget_rows(cfg, table)
     reference_file = out / "reference.exr"
@@ -262,10 +271,7 @@ def write_image_grid(plt, cfg: ExperimentConfig, out: Path, table: list[dict], m
     denominator = np.mean(reference, axis=-1) ** 2 + cfg.eps
     spread = sum(np.mean(m, axis=-1) / denominator for (n, b), (_, m) in maps.items() if b == budget)
     y0, y1, x0, x1 = crop_window(spread if np.ndim(spread) == 2 else np.zeros(reference.shape[:2]))
-    # One exposure for all: the reference's 99th percentile maps to white (a small
-    # light seen directly stays above it, the lit scene keeps its tones).
-    white = max(float(np.percentile(reference, 99)), 1e-12)
-    show = lambda img: np.clip(encode_srgb(np.clip(img / white, 0.0, 1.0)), 0.0, 1.0)  # noqa: E731
+    show = _exposure(reference)
     n = len(panels)
     h, w = reference.shape[:2]
     size = 2.4
@@ -324,15 +330,13 @@ def write_technique_images(plt, cfg: ExperimentConfig, out: Path) -> Path | None
     sampling (emitters seen directly are in neither), at one exposure (the
     reference's 99th percentile is white)."""
     from jaxrt.image_io import read_exr
-    from jaxrt.image_io.transfer import encode_srgb
 
     files = [(n, [out / technique_image_name(n, t) for t in ("nee", "bsdf")]) for n in cfg.technique_images]
     files = [(n, f) for n, f in files if all(x.is_file() for x in f)]
     reference_file = out / "reference.exr"
     if not files or not reference_file.is_file():
         return None
-    white = max(float(np.percentile(read_exr(reference_file)[0], 99)), 1e-12)
-    show = lambda img: np.clip(encode_srgb(np.clip(img / white, 0.0, 1.0)), 0.0, 1.0)  # noqa: E731
+    show = _exposure(read_exr(reference_file)[0])
     first = read_exr(files[0][1][0])[0]
     h, w = first.shape[:2]
     size = 2.8

@@ -5,7 +5,7 @@ At the first vertex x of a camera path, the direct light ``I = integral f(w) dw`
 (``f`` = BSDF x cos x emitted radiance x visibility) is estimated from N light
 samples (next event estimation, density ``p_n``) and one BSDF sample (``p_b``).
 With ``D = N p_n + p_b``, every sample t gives the ratios ``r_t = g / D`` of K
-normalised densities ``g_k`` and its balance-weighted contribution ``c_t = f / D``,
+normalised densities ``g_k`` and its balance-weighted contribution ``c_t`` (``f / D`` where no light hides another),
 and the *direct estimator* of the optimal weights is
 
     F = sum_k alpha_k + sum_t (c_t - alpha . r_t)
@@ -23,8 +23,15 @@ under a constant sky: ``f = rho L p_b``), F has no variance at all.  Splitting N
 by light matters: a surface lit by four lights of different sizes has an f close to
 a combination of the four lights' densities, not of their mixture.
 
-For ``E[sum_t r_t] = 1`` to hold, the densities are those over the whole sphere of
-directions, not only where the sample finds light:
+The contributions ``c_t`` are the balance heuristic's, weighted in path space as
+the path tracer always does (against the density of the light the sample
+reaches), so ``sum_t c_t`` is the balance heuristic's unbiased estimate and
+``alpha = 0`` renders exactly what ``mis: balance`` renders.  (Weighting them
+against every light along the direction instead would be biased where one light
+hides another: the light sample of the hidden one is blocked and adds nothing.)
+The ratios r need no visibility and are taken in direction space, where for
+``E[sum_t r_t] = 1`` the densities are those over the whole sphere of directions,
+not only where the sample finds light:
 
 - NEE's density is that of the direction whatever the ray hits
   (:func:`slot_densities`: every area triangle the direction crosses, every sphere
@@ -178,10 +185,8 @@ def continuous_column(table, sample) -> jax.Array:
     return column
 
 
-def ratios(
-    scene, spec, x, densities, p_bsdf, kind: str, valid, own=None, failed=None, column=None
-) -> tuple[jax.Array, jax.Array]:
-    """``(r (n, K), denominator (n,))`` of one sample: ``r_k = g_k / D`` with ``D =
+def ratios(scene, spec, x, densities, p_bsdf, kind: str, valid, own=None, failed=None, column=None) -> jax.Array:
+    """``r`` (n, K) of one sample: ``r_k = g_k / D`` with ``D =
     N p_n + p_b``, ``p_n`` the sum of `densities` ((n, C), :func:`slot_densities`
     at the sample's direction), and ``g_k`` technique k's density normalised to
     integrate to one (a light group's densities over its selection probability).
@@ -196,7 +201,7 @@ def ratios(
     a delta or failed BSDF sample.  `own` (n,): a light
     sample's own density (selection included), a floor for ``p_n``: a direction on
     the rim of a sphere light's cone can fail the recomputed cone test by a
-    rounding, and ``D`` without it would give the sample a weight near 1."""
+    rounding, and ``D`` without it would make ``r_b`` near 1."""
     table = scene.lights
     count = spec.nee_samples
     groups = _groups(table)
@@ -227,16 +232,17 @@ def ratios(
         parts.append(jnp.where(is_delta_light if kind == "light" else False, point, 0.0)[:, None])
     r_b = jnp.where(ok, p_bsdf / safe, 0.0 if kind == "light" else 1.0)
     parts.append(r_b[:, None])
-    return jnp.concatenate(parts, axis=1), denominator
+    return jnp.concatenate(parts, axis=1)
 
 
-def statistics(r, contribution) -> jax.Array:
+def statistics(r, contribution, moments: bool = True) -> jax.Array:
     """One sample's statistics (n, statistics_channels(K)): the upper triangle of
     ``r r^T``, then ``c r`` (K x RGB); `r` (n, K), `contribution` (n, 3) the sample's
-    balance-weighted c (zeros when it is not known yet)."""
+    balance-weighted c (zeros when it is not known yet).  ``moments=False``: zeros
+    in place of ``r r^T`` (the BSDF sample's c arrives a segment after its r)."""
     k = r.shape[1]
     i, j = np.triu_indices(k)
-    a = r[:, i] * r[:, j]
+    a = r[:, i] * r[:, j] if moments else jnp.zeros((r.shape[0], len(i)), r.dtype)
     return jnp.concatenate([a, (contribution[:, None, :] * r[:, :, None]).reshape(r.shape[0], 3 * k)], axis=-1)
 
 
@@ -271,7 +277,7 @@ def update_points(spp: int) -> list[int]:
     return points
 
 
-def check_supported(desc, table, camera_spec) -> str | None:
+def check_supported(table, camera_spec) -> str | None:
     """Why ``mis: optimal`` cannot run on this scene (a one-line reason), or None."""
     if camera_spec.filter_method == "splat":
         return "needs an importance-sampled film (film.filter_method: importance), not splat"

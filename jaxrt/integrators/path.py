@@ -68,16 +68,14 @@ def stream_bounces(spec: SceneSpec) -> int:
     return (spec.max_depth + 1) * spec.nee_samples
 
 
-def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid, picked, optimal=None):
+def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f, pdf_bsdf, valid, picked):
     """NEE's second half: ``(contribution (n, 3), rays (n,))`` of the `light` sample,
     the light's radiance times the BSDF value `f` towards it, the MIS weight (against
     the BSDF's density `pdf_bsdf`; `picked`: one-sample MIS picked NEE) and
     visibility, over the sampling density (selection included), for one of the
     vertex's ``spec.nee_samples`` light samples.  The weight counts the samples as
     Veach's heuristics with sample counts do (the density of N light samples is N
-    times one's), and the estimate is divided by N: N samples average.
-    `optimal`: ``(lanes, denominator)`` of ``mis: optimal``'s first vertex, where the
-    weight is ``N p / denominator`` (:mod:`jaxrt.integrators.optimal_mis`)."""
+    times one's), and the estimate is divided by N: N samples average."""
     n = si.p.shape[0]
     if light is None:
         return jnp.zeros((n, 3)), jnp.zeros(n, jnp.int32)
@@ -101,10 +99,6 @@ def _nee(scene: Scene, spec: SceneSpec, trace, si, light: LightSample | None, f,
         True,
         picked,
     )
-    if optimal is not None:
-        lanes, denominator = optimal
-        continuous = lanes & (is_area | is_env | is_sphere) & (denominator > 0)
-        w = jnp.where(continuous, count * p_nee / jnp.where(continuous, denominator, 1.0), w)
     usable = valid & (p_nee > 0) & component_any(f > 0) & component_any(radiance > 0) & (w > 0)
     # Shadow ray from the side of the surface the light is on, off both surfaces.
     origin = offset_ray_origin(si.p, si.p_error, si.ng, direction)
@@ -262,7 +256,8 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     technique = params["technique"]
     keep_found = jnp.where(s.depth == 0, technique == _ALL, technique != _NEE_ONLY)
     w_hit = jnp.where(keep_found, w_hit, 0.0)
-    radiance = radiance + jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
+    found_light = jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0)
+    radiance = radiance + found_light
     if table is not None and table.n_environment:
         p_env = (
             table.environment_pmf()
@@ -275,23 +270,16 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
     else:
         w_esc = jnp.ones(n)
     w_esc = jnp.where(keep_found, w_esc, 0.0)
+    sky = jnp.where(escaped[:, None], throughput * background(scene, spec, d) * w_esc[:, None], 0.0)
+    radiance = radiance + sky
     optimal = spec.optimal_mis and table is not None and table.size > 0
     statistics = s.mis_statistics
     if optimal:
-        # The segment that left the first vertex by a non-delta BSDF sample: its
-        # weight is r_b, the BSDF's density over the sum of both techniques' for
-        # every light the direction meets (optimal_mis); at most the weight against
-        # the light found, which a ray on the rim of a sphere light's cone can
-        # reach although its recomputed cone test failed.
-        from_first = (s.depth == 1) & ~s.prev_delta
-        w_hit = jnp.where(from_first, jnp.minimum(s.prev_ratio[:, -1], w_hit), w_hit)
-        w_esc = jnp.where(from_first, jnp.minimum(s.prev_ratio[:, -1], w_esc), w_esc)
-        c = jnp.where(found[:, None], throughput * le * w_hit[:, None], 0.0) + jnp.where(
-            escaped[:, None], throughput * background(scene, spec, d) * w_esc[:, None], 0.0
+        # The first vertex's BSDF sample finds its contribution c here (b's share).
+        c = found_light + sky
+        statistics = statistics + jnp.where(
+            (active & (s.depth == 1))[:, None], optimal_mis.statistics(s.prev_ratio, c, moments=False), 0.0
         )
-        b_only = optimal_mis.statistics(s.prev_ratio, c).at[:, : -3 * spec.optimal_mis].set(0.0)
-        statistics = statistics + jnp.where((active & (s.depth == 1))[:, None], b_only, 0.0)
-    radiance = radiance + jnp.where(escaped[:, None], throughput * background(scene, spec, d) * w_esc[:, None], 0.0)
     # This vertex is the end of segment depth + 1; it can add a further segment only
     # below the depth limit.
     vertex = s.depth + 1
@@ -342,22 +330,19 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
             densities = optimal_mis.slot_densities(scene, spec, si.p, sample.direction)
             continuous = sample.is_area | sample.is_env | sample.is_sphere
             column = optimal_mis.continuous_column(table, sample)
-            r, denominator = optimal_mis.ratios(
+            return optimal_mis.ratios(
                 scene, spec, si.p, densities, pdf_b, "light", continuous & (own > 0), own, continuous & ~(own > 0), column
             )
-            return (first, denominator), r
 
-    weighting, r = light_ratio(light, pdf_light) if optimal else (None, None)
-    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on, picked_nee, weighting)
+    nee, shadow = _nee(scene, spec, trace, si_f, light, f_light, pdf_light, go_on, picked_nee)
     if optimal:
-        sample_terms(r, nee)
+        sample_terms(light_ratio(light, pdf_light), nee)
     for j in range(1, spec.nee_samples if light is not None else 1):
         more = sample_light(scene, spec, si_f, streams, s.sample, vertex + j * (spec.max_depth + 1), s.pixel)
         f_more, pdf_more = eval_bsdf(scene, spec, si.material, si.uv, wi_local, to_local(more.direction, ns), order)
-        weighting, r = light_ratio(more, pdf_more) if optimal else (None, None)
-        nee_j, shadow_j = _nee(scene, spec, trace, si_f, more, f_more, pdf_more, go_on, picked_nee, weighting)
+        nee_j, shadow_j = _nee(scene, spec, trace, si_f, more, f_more, pdf_more, go_on, picked_nee)
         if optimal:
-            sample_terms(r, nee_j)
+            sample_terms(light_ratio(more, pdf_more), nee_j)
         nee, shadow = nee + nee_j, shadow + shadow_j
     radiance = radiance + throughput * jnp.where(technique == _BSDF_ONLY, 0.0, nee)
     prev_ratio = s.prev_ratio
@@ -366,7 +351,7 @@ def path_vertex(scene: Scene, spec: SceneSpec, trace: Tracer, streams: Streams, 
         wo_bsdf = to_world(bs.wo, ns)
         continuous = ~bs.delta & (bs.pdf > 0)
         densities = optimal_mis.slot_densities(scene, spec, si.p, wo_bsdf)
-        r, _ = optimal_mis.ratios(scene, spec, si.p, densities, lax.stop_gradient(bs.pdf), "bsdf", continuous)
+        r = optimal_mis.ratios(scene, spec, si.p, densities, lax.stop_gradient(bs.pdf), "bsdf", continuous)
         sample_terms(r, jnp.zeros_like(nee))
         radiance = radiance + jnp.where(first[:, None], throughput * control, 0.0)
         prev_ratio = jnp.where(first[:, None], r, prev_ratio)

@@ -171,6 +171,7 @@ def compile_scene(
         camera=camera,
         integrator=integrator,
     )
+    optimal_components = 0
     if desc.integrator.kind == "path":
         lights = build_light_table(
             scene.emitters,
@@ -180,12 +181,12 @@ def compile_scene(
         )
         scene = dataclasses.replace(scene, lights=lights)
         if desc.integrator.params["mis"] == "optimal":
-            reason = optimal_mis.check_supported(desc, lights, camera_spec)
+            reason = optimal_mis.check_supported(lights, camera_spec)
             if reason is not None:
                 raise SceneError(f"mis: optimal {reason}", file=desc.file or None, key="integrator.mis")
             # Each pixel's optimal weights, solved by the render between passes (0: balance).
-            k = optimal_mis.components(lights)
-            alpha = to_device(np.zeros((camera_spec.width * camera_spec.height, k, 3), np.float32))
+            optimal_components = optimal_mis.components(lights)
+            alpha = to_device(np.zeros((camera_spec.width * camera_spec.height, optimal_components, 3), np.float32))
             scene = dataclasses.replace(scene, integrator={**scene.integrator, "mis_alpha": alpha})
     spec = SceneSpec(
         material_kinds=kinds,
@@ -203,7 +204,7 @@ def compile_scene(
         n_disks=len(analytic_disks),
         material_choices=choices,
         nee_samples=int(desc.integrator.params.get("nee_samples", 1)),
-        optimal_mis=optimal_mis.components(scene.lights) if desc.integrator.params.get("mis") == "optimal" else 0,
+        optimal_mis=optimal_components,
     )
     if desc.integrator.kind == "path":
         check_supported(spec.material_kinds)
