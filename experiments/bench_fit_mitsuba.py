@@ -12,8 +12,9 @@ loss `dr.mean(dr.square(image - target))`, every positive quantity (intensity,
 radiance, angle) optimised as its logarithm, a position as it is.  Each problem
 runs in a fresh process with an empty HOME, so Dr.Jit's kernel cache starts cold
 as XLA's does.  **jaxrt** runs `jaxrt.fit` on the config as it is (Gauss-Newton,
-4 to 64 spp), also in a fresh process, with XLA's persistent compilation cache in an
-empty folder.  Each side then runs a second time in a new process with its cache
+4 to 64 spp) with its programs filed as `jaxrt fit` files them, also in a fresh
+process, with XLA's persistent compilation cache (and jaxrt's programs beside it) in
+an empty folder.  Each side then runs a second time in a new process with its cache
 kept ("warm"): a user's second fit of the same scene structure.
 
 Both clocks start after the renderer is imported, before the scene is loaded.  A fit has **converged** at the first
@@ -129,7 +130,8 @@ def jaxrt_worker(problem: dict) -> dict:
     enable_compile_cache(problem["cache"])
     t0 = time.perf_counter()
     cfg = load_fit_config(problem["config"])
-    result = jaxrt.fit(cfg, progress=False, write=False)
+    # As `jaxrt fit` does: the solver's programs are filed, so a warm run traces nothing.
+    result = jaxrt.fit(cfg, progress=False, write=False, program_cache=True)
     total = time.perf_counter() - t0
     offset = total - result.seconds  # loading the problem and building the objective
     by_key = {f.parameter.name: f.key for f in cfg.parameters}

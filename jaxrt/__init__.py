@@ -46,10 +46,10 @@ def __dir__():
     return sorted(set(globals()) | set(_LAZY))
 
 
-def fit(source, overrides=(), out=None, *, progress: bool = True, write: bool = True):
+def fit(source, overrides=(), out=None, *, progress: bool = True, write: bool = True, program_cache: bool = False):
     """Fit scene parameters to a target image (:func:`jaxrt.fitting.fit`, whose
     docstring has the arguments).  Imported on first use: the solvers' libraries
     (optimistix, equinox, optax) add half a second to ``import jaxrt``."""
     from jaxrt.fitting import fit as _fit
 
-    return _fit(source, overrides, out, progress=progress, write=write)
+    return _fit(source, overrides, out, progress=progress, write=write, program_cache=program_cache)

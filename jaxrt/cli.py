@@ -217,7 +217,7 @@ def _fit(args) -> int:
     import jaxrt
 
     try:
-        result = jaxrt.fit(args.config, args.overrides, args.out, progress=not args.quiet)
+        result = jaxrt.fit(args.config, args.overrides, args.out, progress=not args.quiet, program_cache=True)
     except KeyboardInterrupt:
         # Outside the solver's steps (loading, or writing the images): fit.json has
         # every step that finished.

@@ -119,6 +119,41 @@ def test_the_step_is_traced_and_compiled_for_the_first_step_only(fitted):
     assert result.steps > 5 and len({h["spp"] for h in result.history}) == 3
 
 
+def test_a_second_fit_of_the_same_problem_reads_its_programs_from_disk_without_tracing(problem):
+    """``jaxrt fit`` files the solver's programs (jaxrt/fitting/programs.py): a later
+    fit of the same problem, in a process that has traced nothing (a fresh Objective
+    here), runs the same steps from the filed programs without tracing the render
+    (tests/test_program_cache.py runs a filed LAPACK call, as the step's SVD is, in a
+    fresh process)."""
+    _, config = problem
+    runs = []
+    for _ in range(2):
+        cfg = load_fit_config(config, ["max_steps=3"])
+        obj = Objective(cfg)
+        runs.append((obj, run_fit(cfg, progress=False, objective=obj, program_cache=True)))
+    (first_obj, first), (second_obj, second) = runs
+    assert first_obj.traces > 0 and second_obj.traces == 0
+    assert [h["loss"] for h in second.history] == [h["loss"] for h in first.history]
+    for name, value in first.parameters.items():
+        np.testing.assert_array_equal(second.parameters[name], value)
+
+
+def test_the_filed_programs_key_holds_the_loss_and_the_bounds(problem):
+    from jaxrt.fitting.programs import SolverPrograms
+
+    _, config = problem
+
+    def parts(*overrides):
+        cfg = load_fit_config(config, overrides)
+        return SolverPrograms(cfg, Objective(cfg), None, None, {}, None, None, program_cache=True)._parts
+
+    base = parts()
+    assert parts() == base
+    assert parts("loss=relative-l2") != base
+    assert parts("parameters.emitters[0].intensity.upper=50") != base
+    assert parts("solver=levenberg-marquardt") != base
+
+
 def test_fit_writes_history_images_and_plots(fitted):
     _, _, _, written = fitted
     summary = json.loads((written.out / "fit.json").read_text())

@@ -203,6 +203,34 @@ def test_programs_are_filed_beside_xlas_persistent_cache_and_run(tmp_path):
     run(first)
 
 
+_LAPACK_PROCESS = """
+import sys
+import jax, jax.numpy as jnp, numpy as np
+jax.config.update("jax_compilation_cache_dir", sys.argv[1])
+from jaxrt.xla.program_cache import load_or_compile, tagged
+def least_squares(a, b):
+    return jnp.linalg.lstsq(a, b)[0]  # an SVD: a LAPACK call
+lower = lambda tag: jax.jit(tagged(least_squares, tag)).lower(jnp.zeros((6, 3)), jnp.zeros(6))
+a = np.vander(np.linspace(0, 1, 6), 3).astype(np.float32)
+x = np.asarray(load_or_compile(sys.argv[1], ("lstsq", 6, 3), lower)(a, a @ np.float32([1, 2, 3])))
+np.testing.assert_allclose(x, [1, 2, 3], rtol=1e-4)
+"""
+
+
+def test_a_filed_program_with_a_lapack_call_runs_in_a_process_that_lowered_nothing(tmp_path):
+    """jaxlib binds LAPACK's kernels when it lowers a LAPACK call; a process that only
+    reads a filed program with one (the fit's step: an SVD) crashed on a null pointer
+    until the loader bound them."""
+    import subprocess
+    import sys
+
+    for _ in range(2):  # compiled and filed, then read back in a fresh process
+        proc = subprocess.run([sys.executable, "-c", _LAPACK_PROCESS, str(tmp_path)], capture_output=True, text=True,
+                              timeout=300)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    assert len(list((tmp_path / program_cache.FOLDER).glob("*.pkl"))) == 1
+
+
 def test_tables_are_read_back_and_recomputed_when_unreadable_or_changed(tmp_path, monkeypatch):
     """jaxrt/xla/table_cache.py: the host tables (rough plastic's integrals) a later
     process reads instead of computing."""

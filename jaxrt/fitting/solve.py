@@ -1,7 +1,7 @@
 """Fit scene parameters to a target image with an optimistix solver, step by step.
 
-The solver's ``init`` / ``step`` / ``terminate`` are each jitted once and driven from
-Python, so every step is recorded (loss, parameters, gradient norm, spp, seconds),
+The solver's ``init`` and ``step`` (with ``terminate``) are each compiled once
+(:mod:`jaxrt.fitting.programs`) and driven from Python, so every step is recorded (loss, parameters, gradient norm, spp, seconds),
 the results folder is written as the fit goes, a progress bar runs, and Ctrl-C
 stops after the current step with the best parameters so far.
 
@@ -24,7 +24,6 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import lineax as lx
@@ -34,6 +33,7 @@ import optimistix as optx
 
 from jaxrt.fitting.config import LEAST_SQUARES_SOLVERS, FitConfig, load_fit_config
 from jaxrt.fitting.objective import Objective
+from jaxrt.fitting.programs import SolverPrograms
 from jaxrt.sampling.rng import base_key
 from jaxrt.xla.compile_cache import enable_compile_cache
 
@@ -118,10 +118,13 @@ def _diagnostics(state, least_squares: bool):
     return state.f_info.f, jnp.linalg.norm(state.f_info.grad)
 
 
-def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: Objective | None = None) -> FitResult:
+def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: Objective | None = None,
+            program_cache: bool = False) -> FitResult:
     """Fit `cfg` (a loaded :class:`~jaxrt.fitting.config.FitConfig`).  `on_step(result)`
     is called after every step with the result so far (the results folder is
-    written through it).  Ctrl-C ends the fit after the current step."""
+    written through it).  Ctrl-C ends the fit after the current step.  With
+    `program_cache` the solver's programs are filed on disk, and a later process
+    fitting the same problem skips their trace (:mod:`jaxrt.fitting.programs`)."""
     from tqdm import tqdm
 
     enable_compile_cache()  # as the command line does; JAXRT_CACHE_DIR= turns it off
@@ -150,32 +153,17 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     # The residual's (or loss's) shape, without tracing the render once more.
     m = cfg.target.size
     f_struct = jax.ShapeDtypeStruct((m,) if least_squares else (), jnp.float32)
-    aux_struct = None
     options: dict[str, Any] = {"jac": "fwd"} if least_squares else {}
-    tags: frozenset = frozenset()
-    init = eqx.filter_jit(lambda y, a: solver.init(fn, y, a, options, f_struct, aux_struct, tags))
+    programs = SolverPrograms(cfg, obj, solver, fn, options, f_struct, lambda st: _diagnostics(st, least_squares),
+                              program_cache=program_cache)
     # The clock starts before the solver's init, whose trace and compile are part of
     # the wait (several seconds: Gauss-Newton's init traces the linearised residual).
     start = time.perf_counter()
-    # The step's outputs come back placed on the host devices' mesh (the render inside
-    # is sharded over it), and inputs placed otherwise than the last call's compile the
-    # step again; so the iterate and the state go through the host (a few hundred kB)
-    # and every call sees the same uncommitted inputs.
-    place = jax.device_get
-    z = place(z)
-    # The state's static part (jaxprs, solver settings) is taken once, from the first
-    # init, as optimistix's own loop does: a static part that changed identity between
-    # calls would retrace and recompile the step.
-    dynamic, static = eqx.partition(init(z, args), eqx.is_array)
-    dynamic = place(dynamic)
-
-    @eqx.filter_jit
-    def step_fn(y, a, dyn):
-        state = eqx.combine(dyn, static)
-        new_y, new_state, _ = solver.step(fn, y, a, options, state, tags)
-        loss, grad_norm = _diagnostics(new_state, least_squares)
-        done, _ = solver.terminate(fn, new_y, a, options, new_state, tags)
-        return new_y, eqx.partition(new_state, eqx.is_array)[0], loss, grad_norm, done
+    # The iterate and the state's arrays go through the host (a few hundred kB), so
+    # every call of the step sees inputs placed alike (the render inside is sharded
+    # over the host devices, and its outputs come back placed on their mesh).
+    z = jax.device_get(z)
+    dynamic = programs.init(z, args)
 
     def values(zz) -> dict[str, np.ndarray]:
         return {n: np.asarray(v, np.float64) for n, v in coords.to_values(jnp.asarray(zz)).items()}
@@ -196,7 +184,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             if cfg.solver == "adam":
                 args = args_at(step, spp)
             z_before = z
-            z, dynamic, loss, grad_norm, done = place(step_fn(z, args, dynamic))
+            z, dynamic, loss, grad_norm, done = programs.step(z, args, dynamic)
             loss, grad_norm = float(loss), float(grad_norm)
             if step == 0:
                 first_step_seconds = time.perf_counter() - start  # the solver's init included
@@ -229,7 +217,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
                 spp = min(4 * spp, cfg.spp_max)
                 best = (np.inf, best[1])  # losses at a new spp are not comparable with the old
                 args = args_at(step + 1, spp)
-                dynamic = place(eqx.partition(init(z, args), eqx.is_array)[0])
+                dynamic = programs.init(z, args)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -257,13 +245,17 @@ def fit(
     *,
     progress: bool = True,
     write: bool = True,
+    program_cache: bool = False,
 ) -> FitResult:
     """Fit a scene's parameters to a target image: ``jaxrt fit`` from Python.
 
     **Arguments:** `source`: a fit config file, a mapping of the same keys, or a
     loaded :class:`~jaxrt.fitting.config.FitConfig`; `overrides`: ``key=value`` strings;
     `out`: the results folder (default ``results/fit-NAME-<time>/``); `progress`: a
-    progress bar on stderr; `write`: write the results folder.
+    progress bar on stderr; `write`: write the results folder; `program_cache`: file
+    the solver's compiled programs on disk, as ``jaxrt fit`` does, so that a later
+    process fitting the same problem does not trace them (a function replaced at run
+    time is not seen, hence off by default).
 
     **Returns:** a :class:`FitResult`.  Bad input raises
     :class:`~jaxrt.errors.JaxrtInputError` naming the file and key.
@@ -273,7 +265,8 @@ def fit(
     cfg = source if isinstance(source, FitConfig) else load_fit_config(source, overrides)
     obj = Objective(cfg)
     report = Report(cfg, obj, out) if write else None
-    result = run_fit(cfg, progress=progress, objective=obj, on_step=report.write_history if report else None)
+    result = run_fit(cfg, progress=progress, objective=obj, on_step=report.write_history if report else None,
+                     program_cache=program_cache)
     if report is not None:
         report.finish(result)
         result.out = report.out

@@ -212,6 +212,7 @@ def load_or_compile(directory: Path, parts, lower: Callable):
             stored_key, checksum, device_ids, payload, in_tree, out_tree = pickle.load(f)
         # A damaged payload must not reach XLA's deserialiser, which may abort.
         if stored_key == key and hashlib.sha256(payload).hexdigest() == checksum:
+            _initialize_lapack()
             by_id = {d.id: d for d in jax.devices()}
             devices = [by_id[i] for i in device_ids]
             return serialize_executable.deserialize_and_load(payload, in_tree, out_tree, execution_devices=devices)
@@ -235,6 +236,18 @@ def load_or_compile(directory: Path, parts, lower: Callable):
     except Exception:  # noqa: BLE001  (a program JAX cannot serialise is not filed)
         pass
     return compiled
+
+
+def _initialize_lapack() -> None:
+    """Load LAPACK's kernels, which jaxlib binds only when it lowers a LAPACK call:
+    a filed program with one (the fit's SVD) would otherwise jump to a null pointer
+    in a process that lowered none (jax.export initialises them the same way)."""
+    try:
+        from jax._src.lax import linalg
+
+        linalg.initialize_lapack()
+    except (ImportError, AttributeError):  # another jax: its loader binds them itself
+        pass
 
 
 def _compile_fresh(lowered):
