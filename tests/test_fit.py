@@ -138,6 +138,27 @@ def test_a_second_fit_of_the_same_problem_reads_its_programs_from_disk_without_t
         np.testing.assert_array_equal(second.parameters[name], value)
 
 
+def test_independent_samples_give_the_value_at_one_key_and_the_jacobian_at_the_other(problem):
+    """The value and the Jacobian share one forward-mode pass over both keys
+    (jaxrt/fitting/objective.py): each must come from its own key."""
+    _, config = problem
+    cfg = load_fit_config(config)
+    obj = Objective(cfg)
+    assert obj.decorrelated
+    z = jnp.asarray(obj.coords.from_values({f.parameter.name: f.init for f in cfg.parameters}))
+    args = obj.args(cfg.scene.scene, jax.random.key(3), jax.random.key(4), 4)
+
+    def residual_at(field):
+        return lambda zz, a: obj._residual(obj._image(zz, a.scene, getattr(a, field), a.spp), a)
+
+    value, jac = jax.jit(obj._value_and_jacobian)(z, args)
+    at_value = jax.jit(residual_at("key_value"))(z, args)
+    jac_at_jacobian_key = jax.jit(jax.jacfwd(residual_at("key_jacobian")))(z, args)
+    np.testing.assert_allclose(np.asarray(value), np.asarray(at_value), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(jac), np.asarray(jac_at_jacobian_key), rtol=1e-4, atol=1e-6)
+    assert not np.allclose(np.asarray(value), np.asarray(jax.jit(residual_at("key_jacobian"))(z, args)))
+
+
 def test_the_filed_programs_key_holds_the_loss_and_the_bounds(problem):
     from jaxrt.fitting.programs import SolverPrograms
 
