@@ -19,7 +19,7 @@ from jaxrt.fitting import load_fit_config
 from jaxrt.fitting.objective import Coordinates, Objective
 from jaxrt.fitting.report import Report
 from jaxrt.fitting.solve import run_fit
-from jaxrt.image_io import write_image
+from jaxrt.image_io import read_image, write_image
 
 SCENE = {
     "camera": {"fov": 45, "look_at": {"origin": [0, 1, 3.2], "target": [0, 0.9, 0], "up": [0, 1, 0]}},
@@ -119,23 +119,28 @@ def test_the_step_is_traced_and_compiled_for_the_first_step_only(fitted):
     assert result.steps > 5 and len({h["spp"] for h in result.history}) == 3
 
 
-def test_a_second_fit_of_the_same_problem_reads_its_programs_from_disk_without_tracing(problem):
-    """``jaxrt fit`` files the solver's programs (jaxrt/fitting/programs.py): a later
-    fit of the same problem, in a process that has traced nothing (a fresh Objective
-    here), runs the same steps from the filed programs without tracing the render
+def test_a_second_fit_of_the_same_problem_reads_its_programs_from_disk_without_tracing(problem, tmp_path):
+    """``jaxrt fit`` files the solver's programs and the results folder's image
+    program (jaxrt/fitting/programs.py): a later fit of the same problem, in a process
+    that has traced nothing (a fresh Objective here), runs the same steps and renders
+    the same images from the filed programs without tracing the render
     (tests/test_program_cache.py runs a filed LAPACK call, as the step's SVD is, in a
     fresh process)."""
     _, config = problem
     runs = []
-    for _ in range(2):
+    for i in range(2):
         cfg = load_fit_config(config, ["max_steps=3"])
         obj = Objective(cfg)
-        runs.append((obj, run_fit(cfg, progress=False, objective=obj, program_cache=True)))
+        result = run_fit(cfg, progress=False, objective=obj, program_cache=True)
+        Report(cfg, obj, tmp_path / str(i)).finish(result, program_cache=True)
+        runs.append((obj, result))
     (first_obj, first), (second_obj, second) = runs
     assert first_obj.traces > 0 and second_obj.traces == 0
     assert [h["loss"] for h in second.history] == [h["loss"] for h in first.history]
     for name, value in first.parameters.items():
         np.testing.assert_array_equal(second.parameters[name], value)
+    for name in ("initial", "final"):
+        np.testing.assert_array_equal(read_image(tmp_path / "1" / f"{name}.exr"), read_image(tmp_path / "0" / f"{name}.exr"))
 
 
 def test_independent_samples_give_the_value_at_one_key_and_the_jacobian_at_the_other(problem):

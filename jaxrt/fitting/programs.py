@@ -52,15 +52,16 @@ def _shapes(tree) -> tuple:
 class SolverPrograms:
     """``init(z, args) -> leaves`` and ``step(z, args, leaves) -> (z, leaves, loss,
     gradient norm, done)``, each compiled once (`diagnostics(state)` gives the loss
-    and gradient norm of a state)."""
+    and gradient norm of a state), and ``image(z, args)``, which needs no solver."""
 
-    def __init__(self, cfg: FitConfig, obj: Objective, solver, fn: Callable, options: dict, f_struct,
-                 diagnostics: Callable, *, program_cache: bool = False):
+    def __init__(self, cfg: FitConfig, obj: Objective, solver=None, fn: Callable | None = None,
+                 options: dict | None = None, f_struct=None, diagnostics: Callable | None = None, *,
+                 program_cache: bool = False):
         self.cfg, self.obj, self.solver, self.fn, self.options, self.f_struct = cfg, obj, solver, fn, options, f_struct
         self.diagnostics = diagnostics
         self.tags: frozenset = frozenset()
         self._structure: tuple | None = None  # (leaves' treedef, the state's static part)
-        self._init = self._step = None
+        self._init = self._step = self._image = None
         directory = enable_compile_cache() if program_cache else None
         digest = _description_digest(cfg) if directory is not None else None
         self.directory = directory if digest is not None else None
@@ -102,6 +103,12 @@ class SolverPrograms:
         if self._init is None:
             self._init = self._compile("init", self._init_flat, z, args)
         return jax.device_get(self._init(z, args))
+
+    def image(self, z, args) -> np.ndarray:
+        """The (H, W, 3) image at `z` from the value key (the results folder's renders)."""
+        if self._image is None:
+            self._image = self._compile("image", self.obj.image, z, args)
+        return np.asarray(self._image(z, args))
 
     def step(self, z, args, leaves):
         if self._step is None:

@@ -8,13 +8,12 @@ import json
 import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jaxrt.errors import JaxrtInputError
 from jaxrt.fitting.config import FitConfig
 from jaxrt.fitting.objective import Objective
+from jaxrt.fitting.programs import SolverPrograms
 from jaxrt.image_io import write_image
 from jaxrt.sampling.rng import base_key
 
@@ -59,16 +58,17 @@ class Report:
         tmp.write_text(json.dumps(_finite(self._summary(result)), indent=1))
         tmp.replace(path)  # a reader never sees half a file
 
-    def finish(self, result) -> None:
+    def finish(self, result, *, program_cache: bool = False) -> None:
         """fit.json, the images and the plots; the images are rendered at ``spp_max``
-        with a key the fit never used, so they show the parameters, not the fit's noise."""
+        with a key the fit never used, so they show the parameters, not the fit's noise
+        (with `program_cache`, by a filed program: :mod:`jaxrt.fitting.programs`)."""
         self.write_history(result)
         cfg, obj = self.cfg, self.obj
         coords = obj.coords
         args = obj.args(cfg.scene.scene, base_key(cfg.seed + 1), base_key(cfg.seed + 1), cfg.spp_max)
-        image = jax.jit(obj.image)
-        initial = np.asarray(image(jnp.asarray(coords.from_values({f.parameter.name: f.init for f in cfg.parameters})), args))
-        final = np.asarray(image(jnp.asarray(coords.from_values(result.best_parameters)), args))
+        image = SolverPrograms(cfg, obj, program_cache=program_cache).image
+        initial = image(coords.from_values({f.parameter.name: f.init for f in cfg.parameters}), args)
+        final = image(coords.from_values(result.best_parameters), args)
         meta = {"spp": cfg.spp_max, "scene": cfg.scene_file}
         for name, img in (("target", cfg.target), ("initial", initial), ("final", final)):
             write_image(self.out / f"{name}.exr", img, meta)

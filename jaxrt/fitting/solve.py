@@ -268,6 +268,6 @@ def fit(
     result = run_fit(cfg, progress=progress, objective=obj, on_step=report.write_history if report else None,
                      program_cache=program_cache)
     if report is not None:
-        report.finish(result)
+        report.finish(result, program_cache=program_cache)
         result.out = report.out
     return result
