@@ -180,6 +180,24 @@ def test_the_filed_programs_key_holds_the_loss_and_the_bounds(problem):
     assert parts("solver=levenberg-marquardt") != base
 
 
+def test_intermediate_stages_end_at_their_noise_level_with_the_same_answer(problem, fitted):
+    """stage_exit: noise (the default) ends a stage below the last one once the next
+    step is under a quarter of the estimate's standard error: fewer steps at 4 and 16
+    spp than iterating to rtol there, and the last stage finds the same fixed point."""
+    _, config = problem
+    _, noise, _, _ = fitted
+    tolerance = run_fit(load_fit_config(config, ["stage_exit=tolerance"]), progress=False)
+
+    def early_steps(result):
+        return sum(h["spp"] < 64 for h in result.history)
+
+    assert tolerance.converged and early_steps(noise) < early_steps(tolerance), (early_steps(noise), early_steps(tolerance))
+    # Both stop within the Cauchy tolerance (rtol 1e-4) of one 64-spp fixed point,
+    # reached from starts one stage's noise apart: far below the 2 % recovery goal.
+    for name, value in tolerance.best_parameters.items():
+        np.testing.assert_allclose(noise.best_parameters[name], value, rtol=2e-3, atol=2e-3)
+
+
 def test_fit_writes_history_images_and_plots(fitted):
     _, _, _, written = fitted
     summary = json.loads((written.out / "fit.json").read_text())

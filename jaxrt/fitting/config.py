@@ -31,6 +31,7 @@ from jaxrt.scene.types import CompiledScene
 FIT_KEYS = (
     "name", "description", "scene", "target", "parameters", "solver", "spp", "spp_max", "max_steps",
     "seed", "loss", "mask", "downscale", "learning_rate", "rtol", "atol", "jacobian_samples", "derivatives",
+    "stage_exit",
 )
 SOLVERS = ("levenberg-marquardt", "gauss-newton", "dogleg", "bfgs", "adam")
 LEAST_SQUARES_SOLVERS = ("levenberg-marquardt", "gauss-newton", "dogleg")
@@ -78,6 +79,7 @@ class FitConfig:
     loss: str
     learning_rate: float
     jacobian_samples: str  # "independent" or "shared" (jaxrt.fitting.objective)
+    stage_exit: str  # "noise" or "tolerance" (jaxrt.fitting.solve.SETTLE_FRACTION)
     derivatives: str  # "forward" or "reverse", resolved from the config's auto
     rtol: float
     atol: float
@@ -217,6 +219,7 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
     learning_rate = r.number(raw.get("learning_rate", 0.05), "learning_rate")
     rtol = r.number(raw.get("rtol", 1e-4), "rtol")
     atol = r.number(raw.get("atol", 1e-6), "atol")
+    stage_exit = r.choice(raw.get("stage_exit", "noise"), "stage_exit", ("noise", "tolerance"))
 
     if not isinstance(raw["scene"], str):
         raise r.error("scene", f"expected a scene file path, got {raw['scene']!r}")
@@ -294,7 +297,7 @@ def load_fit_config(source: str | Path | Mapping, overrides: Iterable = ()) -> F
         name=name, file=file, scene_file=str(scene_file), scene=scene, target=target, weight=weight,
         parameters=tuple(fitted), solver=solver, spp=spp, spp_max=spp_max, max_steps=max_steps, seed=seed,
         loss=loss, learning_rate=learning_rate, jacobian_samples=jacobian_samples, rtol=rtol, atol=atol, downscale=downscale,
-        derivatives=derivatives,
+        derivatives=derivatives, stage_exit=stage_exit,
     )
 
 

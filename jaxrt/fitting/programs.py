@@ -51,8 +51,9 @@ def _shapes(tree) -> tuple:
 
 class SolverPrograms:
     """``init(z, args) -> leaves`` and ``step(z, args, leaves) -> (z, leaves, loss,
-    gradient norm, done)``, each compiled once (`diagnostics(state)` gives the loss
-    and gradient norm of a state), and ``image(z, args)``, which needs no solver."""
+    gradient norm, done, settled)``, each compiled once (`diagnostics(z, state)` gives
+    the loss, gradient norm and settled flag of a state), and ``image(z, args)``,
+    which needs no solver."""
 
     def __init__(self, cfg: FitConfig, obj: Objective, solver=None, fn: Callable | None = None,
                  options: dict | None = None, f_struct=None, diagnostics: Callable | None = None, *,
@@ -84,12 +85,12 @@ class SolverPrograms:
         treedef, static = self._structure
         state = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves), static)
         new_y, new_state, _ = self.solver.step(self.fn, y, a, self.options, state, self.tags)
-        loss, grad_norm = self.diagnostics(new_state)
+        loss, grad_norm, settled = self.diagnostics(new_y, new_state)
         done, _ = self.solver.terminate(self.fn, new_y, a, self.options, new_state, self.tags)
         new_leaves = jax.tree_util.tree_leaves(eqx.filter(new_state, eqx.is_array))
         if len(new_leaves) != len(leaves):  # optimistix keeps the state's structure across steps
             raise AssertionError(f"the solver state changed structure: {len(leaves)} -> {len(new_leaves)} arrays")
-        return new_y, new_leaves, loss, grad_norm, done
+        return new_y, new_leaves, loss, grad_norm, done, settled
 
     def _compile(self, name: str, fn: Callable, *example):
         if self.directory is None:

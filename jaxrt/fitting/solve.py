@@ -107,15 +107,32 @@ def _solver(cfg: FitConfig):
     return optx.OptaxMinimiser(optax.chain(_record_gradient_norm(), optax.adam(cfg.learning_rate)), rtol=0.0, atol=0.0)
 
 
-def _diagnostics(state, least_squares: bool):
-    """(loss at the accepted point, gradient norm) from a solver state."""
+#: An intermediate stage of the spp schedule ends once the solver's next step is below
+#: this fraction of the estimate's standard error at that spp, in every coordinate
+#: (``stage_exit: noise``): the next stage, at 4x the samples, moves the fixed point
+#: by about that error anyway, so iterating further is wasted.
+SETTLE_FRACTION = 0.25
+
+
+def _diagnostics(y, state, least_squares: bool):
+    """(loss at the accepted point, gradient norm, settled) from a solver state.
+
+    `settled`, for the least-squares solvers: every coordinate of the next step
+    (``state.y_eval - y``) is within SETTLE_FRACTION of its standard error,
+    ``sigma^2 (J^T J)^+`` with ``sigma^2 = |r|^2 / (m - n)``; that counts the target's
+    noise and any mismatch of the model as noise too, which only ends a stage
+    sooner."""
     if least_squares:
         r = state.f_info.residual
         jac = state.f_info.jac.as_matrix()
-        return jnp.sum(r * r), jnp.linalg.norm(2.0 * jac.T @ r)
+        m, n = jac.shape
+        sigma2 = jnp.sum(r * r) / max(m - n, 1)
+        sd = jnp.sqrt(jnp.clip(jnp.diag(jnp.linalg.pinv(jac.T @ jac)), 0.0) * sigma2)
+        settled = jnp.all(jnp.abs(state.y_eval - y) <= SETTLE_FRACTION * sd)
+        return jnp.sum(r * r), jnp.linalg.norm(2.0 * jac.T @ r), settled
     if hasattr(state, "opt_state"):  # OptaxMinimiser: the loss before its update
-        return state.f, state.opt_state[0].norm
-    return state.f_info.f, jnp.linalg.norm(state.f_info.grad)
+        return state.f, state.opt_state[0].norm, jnp.array(False)
+    return state.f_info.f, jnp.linalg.norm(state.f_info.grad), jnp.array(False)
 
 
 def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: Objective | None = None,
@@ -154,8 +171,8 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     m = cfg.target.size
     f_struct = jax.ShapeDtypeStruct((m,) if least_squares else (), jnp.float32)
     options: dict[str, Any] = {"jac": "fwd"} if least_squares else {}
-    programs = SolverPrograms(cfg, obj, solver, fn, options, f_struct, lambda st: _diagnostics(st, least_squares),
-                              program_cache=program_cache)
+    programs = SolverPrograms(cfg, obj, solver, fn, options, f_struct,
+                              lambda y, st: _diagnostics(y, st, least_squares), program_cache=program_cache)
     # The clock starts before the solver's init, whose trace and compile are part of
     # the wait (several seconds: Gauss-Newton's init traces the linearised residual).
     start = time.perf_counter()
@@ -184,7 +201,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             if cfg.solver == "adam":
                 args = args_at(step, spp)
             z_before = z
-            z, dynamic, loss, grad_norm, done = programs.step(z, args, dynamic)
+            z, dynamic, loss, grad_norm, done, settled = programs.step(z, args, dynamic)
             loss, grad_norm = float(loss), float(grad_norm)
             if step == 0:
                 first_step_seconds = time.perf_counter() - start  # the solver's init included
@@ -210,7 +227,7 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
             if stop:
                 interrupted = True
                 break
-            if bool(done):
+            if bool(done) or (spp < cfg.spp_max and cfg.stage_exit == "noise" and bool(settled)):
                 if spp >= cfg.spp_max:
                     converged = True
                     break
