@@ -156,12 +156,16 @@ def test_independent_samples_give_the_value_at_one_key_and_the_jacobian_at_the_o
     def residual_at(field):
         return lambda zz, a: obj._residual(obj._image(zz, a.scene, getattr(a, field), a.spp), a)
 
-    value, jac = jax.jit(obj._value_and_jacobian)(z, args)
-    at_value = jax.jit(residual_at("key_value"))(z, args)
-    jac_at_jacobian_key = jax.jit(jax.jacfwd(residual_at("key_jacobian")))(z, args)
-    np.testing.assert_allclose(np.asarray(value), np.asarray(at_value), rtol=1e-5, atol=1e-7)
-    np.testing.assert_allclose(np.asarray(jac), np.asarray(jac_at_jacobian_key), rtol=1e-4, atol=1e-6)
-    assert not np.allclose(np.asarray(value), np.asarray(jax.jit(residual_at("key_jacobian"))(z, args)))
+    @jax.jit
+    def both(zz, a):  # one program: the pass under test and the separate references
+        references = (residual_at("key_value")(zz, a), residual_at("key_jacobian")(zz, a),
+                      jax.jacfwd(residual_at("key_jacobian"))(zz, a))
+        return obj._value_and_jacobian(zz, a), references
+
+    (value, jac), (at_value, at_jacobian_key, jac_at_jacobian_key) = jax.device_get(both(z, args))
+    np.testing.assert_allclose(value, at_value, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(jac, jac_at_jacobian_key, rtol=1e-4, atol=1e-6)
+    assert not np.allclose(value, at_jacobian_key)
 
 
 def test_the_filed_programs_key_holds_the_loss_and_the_bounds(problem):
