@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Bottom to top; a module belongs to the first layer with a matching prefix.  A
 # package's __init__ is its own node (it may gather its submodules' names).
 LAYERS = (
-    ("leaf numerics and types", ("jaxrt._version", "jaxrt.errors", "jaxrt.config_reader", "jaxrt.vecmath", "jaxrt.float_error", "jaxrt.color",
+    ("leaf numerics and types", ("jaxrt._version", "jaxrt.atomic_file", "jaxrt.errors", "jaxrt.config_reader", "jaxrt.vecmath", "jaxrt.float_error", "jaxrt.color",
                                  "jaxrt.vocabulary", "jaxrt.limits", "jaxrt.transform", "jaxrt.xla", "jaxrt.sampling",
                                  "jaxrt.scene.description")),
     ("structures, BSDFs, images", ("jaxrt.bvh", "jaxrt.bsdfs", "jaxrt.image_io")),

@@ -15,8 +15,8 @@ from __future__ import annotations
 import csv
 import datetime
 import functools
+import io
 import json
-import os
 import platform
 import subprocess
 from collections.abc import Callable, Iterable, Mapping
@@ -25,6 +25,7 @@ from pathlib import Path
 import yaml
 
 from jaxrt._version import __version__
+from jaxrt.atomic_file import replace_file
 from jaxrt.api import load_scene
 from jaxrt.errors import JaxrtInputError
 from jaxrt.experiment import metrics
@@ -52,22 +53,15 @@ def variance_name(strategy: str, budget: Budget) -> str:
 SUMMARY_ONLY = ("description", "baseline", "target_relmse", "technique_images")  # (the last adds renders, changes none)
 
 
-def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def write_measurements(out: Path, rows: list[dict]) -> None:
     """Write every measurement row so far to measurements.json and .csv (each replaced
     atomically, so an interrupted write never leaves a half file)."""
-    _write_atomically(out / "measurements.json", json.dumps(rows, indent=1))
-    tmp = out / "measurements.csv.tmp"
-    with tmp.open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=MEASUREMENT_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, out / "measurements.csv")
+    replace_file(out / "measurements.json", json.dumps(rows, indent=1))
+    table = io.StringIO(newline="")
+    w = csv.DictWriter(table, fieldnames=MEASUREMENT_FIELDS)
+    w.writeheader()
+    w.writerows(rows)
+    replace_file(out / "measurements.csv", table.getvalue())
 
 
 def _git_commit() -> str | None:
@@ -122,9 +116,9 @@ def _prepare_folder(cfg: ExperimentConfig, out_dir) -> Path:
     except OSError as e:
         raise JaxrtInputError(f"cannot create the results folder: {e.strerror or e}", file=str(out)) from None
     if not config_file.is_file():
-        _write_atomically(config_file, yaml.safe_dump(cfg.resolved, sort_keys=False))
+        replace_file(config_file, yaml.safe_dump(cfg.resolved, sort_keys=False))
     if not (out / "meta.json").is_file():
-        _write_atomically(out / "meta.json", json.dumps(_meta(), indent=1))
+        replace_file(out / "meta.json", json.dumps(_meta(), indent=1))
     return out
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxrt.atomic_file import replace_file
 from jaxrt.errors import JaxrtInputError
 from jaxrt.fitting.config import FitConfig
 from jaxrt.fitting.objective import Objective
@@ -53,10 +54,7 @@ class Report:
         }
 
     def write_history(self, result) -> None:
-        path = self.out / "fit.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(_finite(self._summary(result)), indent=1))
-        tmp.replace(path)  # a reader never sees half a file
+        replace_file(self.out / "fit.json", json.dumps(_finite(self._summary(result)), indent=1))
 
     def finish(self, result, *, program_cache: bool = False) -> None:
         """fit.json, the images and the plots; the images are rendered at ``spp_max``

@@ -148,13 +148,11 @@ def entry_path(directory, folder: str, key: str, suffix: str) -> Path | None:
 def write_entry(path: Path, data: bytes) -> None:
     """Write an entry atomically (a reader never sees half of one); a folder that
     cannot be written leaves it unwritten."""
-    import threading
+    from jaxrt.atomic_file import replace_file
 
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
+        replace_file(path, data)
     except OSError:
         pass
 
