@@ -175,7 +175,8 @@ def test_the_filed_programs_key_holds_the_loss_and_the_bounds(problem):
 
     def parts(*overrides):
         cfg = load_fit_config(config, overrides)
-        return SolverPrograms(cfg, Objective(cfg), None, None, {}, None, None, program_cache=True)._parts
+        programs = SolverPrograms(cfg, Objective(cfg), None, None, {}, None, None, program_cache=True)
+        return programs.filer.parts, programs._solver_parts
 
     base = parts()
     assert parts() == base

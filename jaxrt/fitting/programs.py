@@ -11,8 +11,9 @@ are both filed traces nothing.  ``jaxrt fit`` files them; the Python API does no
 part of a program's key.
 
 The key holds what the trace depends on beyond jaxrt's code and the environment
-(which :func:`jaxrt.xla.program_cache.program_key` adds): the solver and its
-tolerances, the loss, the coordinates' names, shapes and bounds, the scene's static
+(which :func:`jaxrt.xla.program_cache.program_key` adds): for the solver's programs
+the solver, its tolerances and the versions of optimistix, equinox, lineax and optax;
+for every program the loss, the coordinates' names, shapes and bounds, the scene's static
 spec and its description (every value the parameters' setters may close over), the
 arguments' structure, shapes and dtypes, and the versions of optimistix, equinox,
 lineax and optax.  A description that cannot be pickled is compiled without filing.
@@ -34,7 +35,7 @@ from jaxrt.fitting.objective import Objective
 from jaxrt.xla.compile_cache import enable_compile_cache
 from jaxrt.xla.program_cache import load_or_compile, tagged
 
-__all__ = ["SolverPrograms"]
+__all__ = ["ProgramFiler", "SolverPrograms", "image_program"]
 
 
 def _description_digest(cfg: FitConfig) -> str | None:
@@ -46,30 +47,55 @@ def _description_digest(cfg: FitConfig) -> str | None:
 
 def _shapes(tree) -> tuple:
     leaves, treedef = jax.tree_util.tree_flatten(tree)
-    return treedef, tuple((np.shape(x), str(getattr(x, "dtype", None) or np.result_type(x))) for x in leaves)
+    return treedef, tuple((np.shape(x), str(x.dtype if hasattr(x, "dtype") else np.result_type(x))) for x in leaves)
+
+
+class ProgramFiler:
+    """Compiles a fit problem's programs, filed on disk with `program_cache`.  The key
+    holds what the problem's traces depend on (see the module docstring); a program
+    adds its name and whatever else it depends on (the solver)."""
+
+    def __init__(self, cfg: FitConfig, obj: Objective, *, program_cache: bool = False):
+        directory = enable_compile_cache() if program_cache else None
+        digest = _description_digest(cfg) if directory is not None else None
+        self.directory = directory if digest is not None else None
+        c = obj.coords
+        self.parts = (
+            "fit", cfg.loss, cfg.derivatives, cfg.jacobian_samples, c.names, c.shapes, c.lower.tolist(),
+            c.upper.tolist(), cfg.scene.spec, digest,
+        )  # fmt: skip
+
+    def compile(self, name, fn: Callable, *example):
+        """`fn` compiled for the `example` arguments; `name`: a repr-able name of the
+        program and of anything static it adds to the problem's key."""
+        if self.directory is None:
+            return jax.jit(fn).lower(*example).compile()
+        parts = (*self.parts, name, _shapes(example))
+        return load_or_compile(self.directory, parts, lambda tag: jax.jit(tagged(fn, tag)).lower(*example))
+
+
+def image_program(cfg: FitConfig, obj: Objective, z, args, *, program_cache: bool = False) -> Callable:
+    """``image(z, args)``, the (H, W, 3) image at `z` from the value key (the results
+    folder's renders), compiled for arguments like these."""
+    compiled = ProgramFiler(cfg, obj, program_cache=program_cache).compile("image", obj.image, z, args)
+    return lambda zz, a: np.asarray(compiled(zz, a))
 
 
 class SolverPrograms:
     """``init(z, args) -> leaves`` and ``step(z, args, leaves) -> (z, leaves, loss,
     gradient norm, done, settled)``, each compiled once (`diagnostics(z, state)` gives
-    the loss, gradient norm and settled flag of a state), and ``image(z, args)``,
-    which needs no solver."""
+    the loss, gradient norm and settled flag of a state)."""
 
-    def __init__(self, cfg: FitConfig, obj: Objective, solver=None, fn: Callable | None = None,
-                 options: dict | None = None, f_struct=None, diagnostics: Callable | None = None, *,
-                 program_cache: bool = False):
-        self.cfg, self.obj, self.solver, self.fn, self.options, self.f_struct = cfg, obj, solver, fn, options, f_struct
+    def __init__(self, cfg: FitConfig, obj: Objective, solver, fn: Callable, options: dict, f_struct,
+                 diagnostics: Callable, *, program_cache: bool = False):
+        self.solver, self.fn, self.options, self.f_struct = solver, fn, options, f_struct
         self.diagnostics = diagnostics
         self.tags: frozenset = frozenset()
         self._structure: tuple | None = None  # (leaves' treedef, the state's static part)
-        self._init = self._step = self._image = None
-        directory = enable_compile_cache() if program_cache else None
-        digest = _description_digest(cfg) if directory is not None else None
-        self.directory = directory if digest is not None else None
-        c = obj.coords
-        self._parts = (
-            "fit", cfg.solver, cfg.rtol, cfg.atol, cfg.learning_rate, cfg.loss, cfg.derivatives, cfg.jacobian_samples,
-            c.names, c.shapes, c.lower.tolist(), c.upper.tolist(), cfg.scene.spec, digest,
+        self._init = self._step = None
+        self.filer = ProgramFiler(cfg, obj, program_cache=program_cache)
+        self._solver_parts = (
+            cfg.solver, cfg.rtol, cfg.atol, cfg.learning_rate,
             tuple(version(p) for p in ("optimistix", "equinox", "lineax", "optax")),
         )  # fmt: skip
 
@@ -93,10 +119,7 @@ class SolverPrograms:
         return new_y, new_leaves, loss, grad_norm, done, settled
 
     def _compile(self, name: str, fn: Callable, *example):
-        if self.directory is None:
-            return jax.jit(fn).lower(*example).compile()
-        parts = (*self._parts, name, _shapes(example))
-        return load_or_compile(self.directory, parts, lambda tag: jax.jit(tagged(fn, tag)).lower(*example))
+        return self.filer.compile((name, self._solver_parts), fn, *example)
 
     def init(self, z, args) -> list[np.ndarray]:
         """The solver's initial state's arrays (on the host: the step's inputs then
@@ -104,12 +127,6 @@ class SolverPrograms:
         if self._init is None:
             self._init = self._compile("init", self._init_flat, z, args)
         return jax.device_get(self._init(z, args))
-
-    def image(self, z, args) -> np.ndarray:
-        """The (H, W, 3) image at `z` from the value key (the results folder's renders)."""
-        if self._image is None:
-            self._image = self._compile("image", self.obj.image, z, args)
-        return np.asarray(self._image(z, args))
 
     def step(self, z, args, leaves):
         if self._step is None:

@@ -14,7 +14,7 @@ from jaxrt.atomic_file import replace_file
 from jaxrt.errors import JaxrtInputError
 from jaxrt.fitting.config import FitConfig
 from jaxrt.fitting.objective import Objective
-from jaxrt.fitting.programs import SolverPrograms
+from jaxrt.fitting.programs import image_program
 from jaxrt.image_io import write_image
 from jaxrt.sampling.rng import base_key
 
@@ -64,8 +64,9 @@ class Report:
         cfg, obj = self.cfg, self.obj
         coords = obj.coords
         args = obj.args(cfg.scene.scene, base_key(cfg.seed + 1), base_key(cfg.seed + 1), cfg.spp_max)
-        image = SolverPrograms(cfg, obj, program_cache=program_cache).image
-        initial = image(coords.from_values({f.parameter.name: f.init for f in cfg.parameters}), args)
+        z0 = coords.from_values({f.parameter.name: f.init for f in cfg.parameters})
+        image = image_program(cfg, obj, z0, args, program_cache=program_cache)
+        initial = image(z0, args)
         final = image(coords.from_values(result.best_parameters), args)
         meta = {"spp": cfg.spp_max, "scene": cfg.scene_file}
         for name, img in (("target", cfg.target), ("initial", initial), ("final", final)):

@@ -164,7 +164,8 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
         def fn(z, a):
             return obj.loss(z, a), None
 
-    z = jnp.asarray(coords.from_values({f.parameter.name: f.init for f in cfg.parameters}))
+    # On the host (numpy), as every later iterate: see below.
+    z = coords.from_values({f.parameter.name: f.init for f in cfg.parameters})
     spp = cfg.spp
     args = args_at(0, spp)
     # The residual's (or loss's) shape, without tracing the render once more.
@@ -179,7 +180,6 @@ def run_fit(cfg: FitConfig, *, progress: bool = True, on_step=None, objective: O
     # The iterate and the state's arrays go through the host (a few hundred kB), so
     # every call of the step sees inputs placed alike (the render inside is sharded
     # over the host devices, and its outputs come back placed on their mesh).
-    z = jax.device_get(z)
     dynamic = programs.init(z, args)
 
     def values(zz) -> dict[str, np.ndarray]:
